@@ -1,0 +1,68 @@
+cmake_minimum_required(VERSION 3.20)
+project(blendedpc VERSION 0.1.0 LANGUAGES C CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BLENDEDPC_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(BLENDEDPC_NATIVE "Tune for this CPU (-march=native, 256-bit vectors)" ON)
+option(BLENDEDPC_SANITIZE_ADDRESS "Build with AddressSanitizer" OFF)
+option(BLENDEDPC_SANITIZE_UNDEFINED "Build with UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(BLENDEDPC_NATIVE)
+  # Eigen's AVX-512 path measured slower than its 256-bit path on Zen 4
+  # (../shared/design/performance-notes.md), so prefer 256-bit vectors.
+  add_compile_options(-march=native -mprefer-vector-width=256)
+else()
+  add_compile_options(-mavx2 -mfma -mf16c)
+endif()
+if(BLENDEDPC_SANITIZE_ADDRESS)
+  add_compile_options(-fsanitize=address -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address)
+endif()
+if(BLENDEDPC_SANITIZE_UNDEFINED)
+  add_compile_options(-fsanitize=undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(PNG REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
+
+include(cmake/modules.cmake)
+
+# Library modules, in dependency order: bpc_module(name DEPS ...).
+# Each module is src/<name>/*.cpp with headers in include/blendedpc/<name>/.
+bpc_module(core    DEPS nlohmann_json::nlohmann_json Threads::Threads PkgConfig::OPENBLAS)
+bpc_module(weights DEPS bpc_core nlohmann_json::nlohmann_json)
+bpc_module(io      DEPS bpc_core Eigen3::Eigen ZLIB::ZLIB)
+bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen PkgConfig::OPENBLAS)
+bpc_module(text    DEPS bpc_nn bpc_weights ZLIB::ZLIB)
+bpc_module(model   DEPS bpc_nn bpc_weights)
+bpc_module(diffusion DEPS bpc_model bpc_weights)
+bpc_module(render  DEPS bpc_io PNG::PNG)
+bpc_module(segment DEPS bpc_nn bpc_weights bpc_io)
+bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io)
+bpc_module(metrics DEPS bpc_nn bpc_render bpc_text bpc_segment bpc_io)
+bpc_module(eval    DEPS bpc_edit bpc_metrics)
+
+add_subdirectory(tools)
+
+if(BLENDEDPC_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

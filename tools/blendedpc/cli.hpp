@@ -1,0 +1,39 @@
+#pragma once
+// Shared pieces of the blendedpc CLI. One subcommand per file; each file
+// defines register_<name>(app, ctx), which adds its CLI11 subcommand and sets
+// ctx.run to the function that executes it.
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <string>
+
+namespace bpc::cli {
+
+struct Context {
+  int threads = 0;      // --threads (0 = all cores)
+  bool quiet = false;   // --quiet
+  std::function<int()> run;  // set by the chosen subcommand
+  bool progress() const;     // show progress (terminal, not --quiet)
+};
+
+// The models directory: --models DIR, else $BLENDEDPC_MODELS, else the bundled data/models.
+std::string models_dir(const std::string& flag);
+
+// Adds the global flags (--threads, --quiet) to a subcommand too, so they may
+// follow the subcommand name.
+void add_common_flags(CLI::App* sub, Context& ctx);
+
+// Prints "blendedpc: error: <msg>" to stderr.
+void print_error(const std::string& msg);
+
+void register_edit(CLI::App& app, Context& ctx);
+void register_segment(CLI::App& app, Context& ctx);
+void register_metrics(CLI::App& app, Context& ctx);
+void register_eval(CLI::App& app, Context& ctx);
+void register_render(CLI::App& app, Context& ctx);
+void register_info(CLI::App& app, Context& ctx);
+void register_bench(CLI::App& app, Context& ctx);
+
+// For subcommands whose module does not exist yet: says so, exit 1.
+std::function<int()> not_built(const std::string& name, const std::string& issue);
+
+}  // namespace bpc::cli

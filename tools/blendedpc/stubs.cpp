@@ -1,0 +1,22 @@
+// Subcommands whose modules are not built yet. Each moves to its own file when
+// its issue lands; until then it is registered (so --help lists it) and exits 1.
+#include "cli.hpp"
+
+namespace bpc::cli {
+
+#define BPC_STUB(fn, name, desc, issue)                                   \
+  void fn(CLI::App& app, Context& ctx) {                                  \
+    auto* sub = app.add_subcommand(name, desc);                           \
+    sub->allow_extras();                                                  \
+    add_common_flags(sub, ctx);                                           \
+    sub->callback([&ctx] { ctx.run = not_built(name, issue); });          \
+  }
+
+BPC_STUB(register_edit, "edit", "Edit a shape with a text prompt", "the edit pipeline issue")
+BPC_STUB(register_segment, "segment", "Part-segment a point cloud with PointNet", "the segmentation issue")
+BPC_STUB(register_metrics, "metrics", "GD, l-GD, CD, FPD, CLIP-sim, CLIP-dir of an edit", "the metrics issue")
+BPC_STUB(register_eval, "eval", "Batch evaluation over ShapeTalk splits", "the metrics issue")
+BPC_STUB(register_render, "render", "Render a point cloud to PNG", "the metrics issue")
+BPC_STUB(register_bench, "bench", "Benchmark the models at full size", "the models issue")
+
+}  // namespace bpc::cli
