@@ -45,7 +45,12 @@ function(bpc_tests name)
         set(exe test_${name}_oracle)
       endif()
       add_executable(${exe} ${${kind}})
-      target_link_libraries(${exe} PRIVATE bpc_${name} bpc_testing GTest::gtest GTest::gtest_main)
+      if(TARGET bpc_${name})
+        target_link_libraries(${exe} PRIVATE bpc_${name})
+      endif()
+      target_link_libraries(${exe} PRIVATE bpc_testing GTest::gtest GTest::gtest_main)
+      # Suites that run the CLI (tests/cli, and any *_cli_test.cpp) need it built first.
+      add_dependencies(${exe} blendedpc)
       gtest_discover_tests(${exe}
         PROPERTIES LABELS "${kind};${name}"
         DISCOVERY_TIMEOUT 60)

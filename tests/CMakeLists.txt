@@ -9,7 +9,6 @@ target_compile_definitions(bpc_testing PRIVATE
   BLENDEDPC_DEFAULT_REALDATA="${PROJECT_SOURCE_DIR}/../shared/realdata"
   BLENDEDPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BLENDEDPC_BINARY_DIR="${PROJECT_BINARY_DIR}")
-add_dependencies(bpc_testing blendedpc)
 
 # One test folder per module; each gets test_<module> and test_<module>_oracle.
 foreach(m core weights io nn text model diffusion render segment edit metrics eval)
