@@ -49,8 +49,10 @@ function(bpc_tests name)
         target_link_libraries(${exe} PRIVATE bpc_${name})
       endif()
       target_link_libraries(${exe} PRIVATE bpc_testing GTest::gtest GTest::gtest_main)
-      # Suites that run the CLI (tests/cli, and any *_cli_test.cpp) need it built first.
-      add_dependencies(${exe} blendedpc)
+      # tests/cli runs the real executable: build it first.
+      if(name STREQUAL "cli")
+        add_dependencies(${exe} blendedpc)
+      endif()
       gtest_discover_tests(${exe}
         PROPERTIES LABELS "${kind};${name}"
         DISCOVERY_TIMEOUT 60)
