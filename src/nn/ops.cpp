@@ -1,0 +1,156 @@
+#include "blendedpc/nn/ops.hpp"
+
+#include <cblas.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "blendedpc/core/error.hpp"
+
+namespace bpc::nn {
+
+void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
+          const float* b, int ldb, float beta, float* c, int ldc) {
+  if (m == 0 || n == 0) return;
+  cblas_sgemm(CblasRowMajor, trans_a ? CblasTrans : CblasNoTrans, trans_b ? CblasTrans : CblasNoTrans,
+              m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+}
+
+Linear Linear::load(const weights::SafeTensorsFile& f, const std::string& prefix, int in, int out,
+                    bool with_bias) {
+  Linear l;
+  l.in = in;
+  l.out = out;
+  l.weight = f.floats(prefix + ".weight", {out, in}).data;
+  if (with_bias) l.bias = f.floats(prefix + ".bias", {out}).data;
+  return l;
+}
+
+Linear Linear::load_named(const weights::SafeTensorsFile& f, const std::string& weight_name,
+                          const std::string& bias_name, int in, int out) {
+  Linear l;
+  l.in = in;
+  l.out = out;
+  l.weight = f.floats(weight_name, {out, in}).data;
+  if (!bias_name.empty()) l.bias = f.floats(bias_name, {out}).data;
+  return l;
+}
+
+Linear Linear::rows(int row0, int nrows) const {
+  Linear l = *this;
+  l.weight = weight + size_t(row0) * in;
+  l.bias = bias ? bias + row0 : nullptr;
+  l.out = nrows;
+  return l;
+}
+
+void Linear::forward(const float* x, int nrows, float* y, bool accumulate, int ldx, int ldy) const {
+  if (!ldx) ldx = in;
+  if (!ldy) ldy = out;
+  if (bias) {
+    if (accumulate) {
+      for (int r = 0; r < nrows; ++r) {
+        float* yr = y + size_t(r) * ldy;
+        for (int o = 0; o < out; ++o) yr[o] += bias[o];
+      }
+    } else {
+      for (int r = 0; r < nrows; ++r) std::memcpy(y + size_t(r) * ldy, bias, sizeof(float) * out);
+    }
+    gemm(false, true, nrows, out, in, 1.f, x, ldx, weight, in, 1.f, y, ldy);
+  } else {
+    gemm(false, true, nrows, out, in, 1.f, x, ldx, weight, in, accumulate ? 1.f : 0.f, y, ldy);
+  }
+}
+
+LayerNorm LayerNorm::load(const weights::SafeTensorsFile& f, const std::string& prefix, int dim,
+                          float eps) {
+  LayerNorm n;
+  n.dim = dim;
+  n.eps = eps;
+  n.weight = f.floats(prefix + ".weight", {dim}).data;
+  n.bias = f.floats(prefix + ".bias", {dim}).data;
+  return n;
+}
+
+void LayerNorm::forward(const float* x, int rows, float* y, int ldx, int ldy) const {
+  if (!ldx) ldx = dim;
+  if (!ldy) ldy = dim;
+  for (int r = 0; r < rows; ++r) {
+    const float* xr = x + size_t(r) * ldx;
+    float* yr = y + size_t(r) * ldy;
+    double s = 0;
+    for (int i = 0; i < dim; ++i) s += xr[i];
+    const double mean = s / dim;
+    double v = 0;
+    for (int i = 0; i < dim; ++i) {
+      double d = xr[i] - mean;
+      v += d * d;
+    }
+    const float rstd = float(1.0 / std::sqrt(v / dim + double(eps)));
+    const float m = float(mean);
+    for (int i = 0; i < dim; ++i) yr[i] = (xr[i] - m) * rstd * weight[i] + bias[i];
+  }
+}
+
+void gelu_erf(float* x, size_t n) {
+  for (size_t i = 0; i < n; ++i) x[i] = 0.5f * x[i] * (1.f + std::erf(x[i] * float(M_SQRT1_2)));
+}
+
+void quick_gelu(float* x, size_t n) {
+  for (size_t i = 0; i < n; ++i) x[i] = x[i] / (1.f + std::exp(-1.702f * x[i]));
+}
+
+void relu(float* x, size_t n) {
+  for (size_t i = 0; i < n; ++i) x[i] = x[i] > 0.f ? x[i] : 0.f;
+}
+
+void activate(Activation act, float* x, size_t n) {
+  switch (act) {
+    case Activation::GeluErf: gelu_erf(x, n); break;
+    case Activation::QuickGelu: quick_gelu(x, n); break;
+    case Activation::Relu: relu(x, n); break;
+  }
+}
+
+void timestep_embedding(double t, int dim, float* out) {
+  const int half = dim / 2;
+  const float tf = float(t);
+  for (int k = 0; k < half; ++k) {
+    // float32 as torch: exp(-log(10000) * arange(half) / half)
+    float freq = std::exp(-std::log(10000.f) * float(k) / float(half));
+    float a = tf * freq;
+    out[k] = std::cos(a);
+    out[half + k] = std::sin(a);
+  }
+  if (dim % 2) out[dim - 1] = 0.f;
+}
+
+void softmax_rows(float* x, int rows, int cols) {
+  for (int r = 0; r < rows; ++r) {
+    float* xr = x + size_t(r) * cols;
+    float m = -INFINITY;
+    for (int j = 0; j < cols; ++j) m = std::max(m, xr[j]);
+    float s = 0.f;
+    for (int j = 0; j < cols; ++j) {
+      xr[j] = std::exp(xr[j] - m);
+      s += xr[j];
+    }
+    const float inv = 1.f / s;
+    for (int j = 0; j < cols; ++j) xr[j] *= inv;
+  }
+}
+
+void log_softmax_rows(float* x, int rows, int cols) {
+  for (int r = 0; r < rows; ++r) {
+    float* xr = x + size_t(r) * cols;
+    float m = -INFINITY;
+    for (int j = 0; j < cols; ++j) m = std::max(m, xr[j]);
+    double s = 0;
+    for (int j = 0; j < cols; ++j) s += std::exp(double(xr[j] - m));
+    const float lse = m + float(std::log(s));
+    for (int j = 0; j < cols; ++j) xr[j] -= lse;
+  }
+}
+
+}  // namespace bpc::nn

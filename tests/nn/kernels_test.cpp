@@ -1,0 +1,138 @@
+// Kernel tests against direct double-precision loops written from the
+// definitions (independent of the blocked/BLAS code paths), plus properties.
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "blendedpc/nn/attention.hpp"
+#include "blendedpc/nn/ops.hpp"
+#include "testing/testing.hpp"
+
+using namespace bpc::nn;
+
+namespace {
+std::vector<float> randv(size_t n, uint32_t seed, float scale = 1.f) {
+  std::mt19937 g(seed);
+  std::normal_distribution<float> d(0.f, scale);
+  std::vector<float> v(n);
+  for (auto& x : v) x = d(g);
+  return v;
+}
+
+// Reference attention in double, straight from the definition.
+std::vector<float> naive_attention(const AttentionSpec& sp, const std::vector<float>& qkv, int t,
+                                   const float* logw) {
+  int w = sp.width, dh = sp.head_dim();
+  std::vector<float> out(size_t(t) * w);
+  for (int h = 0; h < sp.heads; ++h) {
+    auto at = [&](int tok, int which, int c) {
+      int off = sp.layout == QkvLayout::PerHeadFused ? 3 * dh * h + which * dh : which * w + h * dh;
+      return double(qkv[size_t(tok) * 3 * w + off + c]);
+    };
+    for (int i = 0; i < t; ++i) {
+      std::vector<double> s(t);
+      double m = -1e300;
+      for (int j = 0; j < t; ++j) {
+        double d = 0;
+        for (int c = 0; c < dh; ++c) d += at(i, 0, c) * at(j, 1, c);
+        s[j] = d / std::sqrt(double(dh)) + (logw ? logw[j] : 0.0);
+        if (sp.causal && j > i) s[j] = -1e300;
+        m = std::max(m, s[j]);
+      }
+      double z = 0;
+      for (int j = 0; j < t; ++j) z += s[j] <= -1e299 ? 0 : std::exp(s[j] - m);
+      for (int c = 0; c < dh; ++c) {
+        double o = 0;
+        for (int j = 0; j < t; ++j) o += (s[j] <= -1e299 ? 0 : std::exp(s[j] - m)) / z * at(j, 2, c);
+        out[size_t(i) * w + h * dh + c] = float(o);
+      }
+    }
+  }
+  return out;
+}
+}  // namespace
+
+TEST(Linear, MatchesDefinitionWithAndWithoutAccumulate) {
+  int in = 7, out = 5, rows = 3;
+  auto w = randv(size_t(in) * out, 1), b = randv(out, 2), x = randv(size_t(rows) * in, 3);
+  Linear l{w.data(), b.data(), in, out};
+  std::vector<float> y(size_t(rows) * out, 0.5f), y2 = y;
+  l.forward(x.data(), rows, y.data());
+  l.forward(x.data(), rows, y2.data(), true);
+  for (int r = 0; r < rows; ++r)
+    for (int o = 0; o < out; ++o) {
+      double ref = b[o];
+      for (int i = 0; i < in; ++i) ref += double(x[r * in + i]) * w[o * in + i];
+      EXPECT_NEAR(y[r * out + o], ref, 1e-5);
+      EXPECT_NEAR(y2[r * out + o], ref + 0.5, 1e-5);
+    }
+}
+
+TEST(LayerNorm, NormalisesWithPopulationVarianceAndEps) {
+  std::vector<float> x = {1, 2, 3, 4}, w = {1, 1, 2, 1}, b = {0, 0, 0, 1}, y(4);
+  LayerNorm n{w.data(), b.data(), 4, 1e-5f};
+  n.forward(x.data(), 1, y.data());
+  double var = 1.25, rstd = 1 / std::sqrt(var + 1e-5);
+  EXPECT_NEAR(y[0], -1.5 * rstd, 1e-6);
+  EXPECT_NEAR(y[2], 2 * 0.5 * rstd, 1e-6);
+  EXPECT_NEAR(y[3], 1.5 * rstd + 1, 1e-6);
+}
+
+TEST(Activations, MatchHandComputedValues) {
+  std::vector<float> g = {0.f, 1.f, -1.f, 3.f};
+  gelu_erf(g.data(), g.size());
+  EXPECT_NEAR(g[1], 0.8413447460685429, 1e-6);  // Phi(1)
+  EXPECT_NEAR(g[2], -0.15865525393145707, 1e-6);
+  EXPECT_NEAR(g[3], 2.9959507790, 1e-6);
+  std::vector<float> q = {1.f, -2.f};
+  quick_gelu(q.data(), 2);
+  EXPECT_NEAR(q[0], 1.0 / (1.0 + std::exp(-1.702)), 1e-6);
+  EXPECT_NEAR(q[1], -2.0 / (1.0 + std::exp(3.404)), 1e-6);
+}
+
+TEST(TimestepEmbedding, IsCosThenSin) {
+  std::vector<float> e(8);
+  timestep_embedding(3, 8, e.data());
+  for (int k = 0; k < 4; ++k) {
+    double f = std::exp(-std::log(10000.0) * k / 4);
+    EXPECT_NEAR(e[k], std::cos(3 * f), 1e-6);
+    EXPECT_NEAR(e[4 + k], std::sin(3 * f), 1e-6);
+  }
+}
+
+class AttentionLayouts : public ::testing::TestWithParam<std::tuple<QkvLayout, bool, int>> {};
+
+TEST_P(AttentionLayouts, MatchesDefinition) {
+  auto [layout, causal, t] = GetParam();
+  AttentionSpec sp{32, 4, layout, causal};
+  auto qkv = randv(size_t(t) * 96, 7);
+  std::vector<float> out(size_t(t) * 32);
+  AttentionScratch s;
+  attention(sp, qkv.data(), t, out.data(), s);
+  auto ref = naive_attention(sp, qkv, t, nullptr);
+  BPC_EXPECT_CLOSE("attention", out.data(), ref.data(), out.size(), 1e-5);
+}
+
+INSTANTIATE_TEST_SUITE_P(All, AttentionLayouts,
+                         ::testing::Combine(::testing::Values(QkvLayout::PerHeadFused, QkvLayout::Split),
+                                            ::testing::Bool(), ::testing::Values(5, 300)));
+
+TEST(Attention, KeyLogWeightEqualsDuplicatedKeys) {
+  // Keys 0..2 repeated m times == one copy with + log(m) on its score.
+  AttentionSpec sp{16, 2, QkvLayout::PerHeadFused, false};
+  int base = 20, m = 5;
+  auto qkv = randv(size_t(base) * 48, 11);
+  // Expanded: token 0 duplicated m times at the front.
+  std::vector<float> big;
+  for (int r = 0; r < m; ++r) big.insert(big.end(), qkv.begin(), qkv.begin() + 48);
+  big.insert(big.end(), qkv.begin() + 48, qkv.end());
+  int tb = base + m - 1;
+  std::vector<float> out_big(size_t(tb) * 16), out(size_t(base) * 16), logw(base, 0.f);
+  logw[0] = std::log(float(m));
+  AttentionScratch s;
+  attention(sp, big.data(), tb, out_big.data(), s);
+  attention(sp, qkv.data(), base, out.data(), s, 0, -1, logw.data());
+  // Rows after the duplicates correspond one to one.
+  BPC_EXPECT_CLOSE("collapsed keys", out.data() + 16, out_big.data() + size_t(m) * 16,
+                   size_t(base - 1) * 16, 1e-5);
+}
