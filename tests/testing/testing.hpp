@@ -53,7 +53,7 @@ ErrorStats compare(const float* a, const float* ref, size_t n, double rel);
 #define BPC_EXPECT_CLOSE(label, a, ref, n, rel)                                  \
   do {                                                                           \
     auto _st = ::bpc::testing::compare((a), (ref), (n), (rel));                  \
-    std::printf("[ error ] %-40s max|d| = %.3e  (bound %.3e, max|ref| %.3g)\n",  \
+    std::printf("[ parity ] %-40s max|d| = %.3e  (bound %.3e, max|ref| %.3g)\n",  \
                 std::string(label).c_str(), _st.max_abs, _st.bound, _st.max_ref);\
     EXPECT_LE(_st.max_abs, _st.bound)                                            \
         << (label) << ": worst at flat index " << _st.worst_index;              \
