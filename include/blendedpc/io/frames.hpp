@@ -1,0 +1,35 @@
+#pragma once
+// Coordinate frames and normalisation.
+// ShapeTalk files are Y-up (ShapeNet axes); Point-E works Z-up. BlendedPC's
+// PointCloud.load_shapetalk maps P = (-z_s, x_s, y_s); the inverse (used before part
+// segmentation and metrics) is S = (P_y, P_z, -P_x). Spec blendedpc.md A.4.
+// Normalization records a centring and scaling so a result can be mapped back to the
+// input's frame: normalized = (p - center) * scale, original = normalized / scale + center.
+#include <Eigen/Core>
+
+#include "blendedpc/io/point_cloud.hpp"
+
+namespace bpc::io {
+
+Coords shapetalk_to_pointe(const Coords& shapetalk);
+Coords pointe_to_shapetalk(const Coords& pointe);
+
+enum class Centering { Mean, BoundingBox };
+
+struct Normalization {
+  Eigen::Vector3f center = Eigen::Vector3f::Zero();
+  float scale = 1.0f;
+
+  Coords apply(const Coords& p) const;     // (p - center) * scale
+  Coords invert(const Coords& q) const;    // q / scale + center
+};
+
+// Centre (by mean or bbox centre) and scale so the largest norm is 1 (unit sphere), as
+// BlendedPC does before PointNet (mean, max L2 norm). A cloud of one repeated point keeps
+// scale 1. Throws InputError when coords is empty.
+Normalization unit_sphere_normalization(const Coords& coords, Centering centering = Centering::Mean);
+
+// Bounding box of the coords (min per axis, max per axis).
+void bounding_box(const Coords& coords, Eigen::Vector3f* min, Eigen::Vector3f* max);
+
+}  // namespace bpc::io
