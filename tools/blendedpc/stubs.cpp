@@ -13,10 +13,8 @@ namespace bpc::cli {
   }
 
 BPC_STUB(register_edit, "edit", "Edit a shape with a text prompt", "the edit pipeline issue")
-BPC_STUB(register_segment, "segment", "Part-segment a point cloud with PointNet", "the segmentation issue")
 BPC_STUB(register_metrics, "metrics", "GD, l-GD, CD, FPD, CLIP-sim, CLIP-dir of an edit", "the metrics issue")
 BPC_STUB(register_eval, "eval", "Batch evaluation over ShapeTalk splits", "the metrics issue")
 BPC_STUB(register_render, "render", "Render a point cloud to PNG", "the metrics issue")
-BPC_STUB(register_bench, "bench", "Benchmark the models at full size", "the models issue")
 
 }  // namespace bpc::cli
