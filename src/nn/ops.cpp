@@ -2,6 +2,9 @@
 
 #include <cblas.h>
 
+#include <Eigen/Core>
+#include <unsupported/Eigen/SpecialFunctions>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -94,7 +97,10 @@ void LayerNorm::forward(const float* x, int rows, float* y, int ldx, int ldy) co
 }
 
 void gelu_erf(float* x, size_t n) {
-  for (size_t i = 0; i < n; ++i) x[i] = 0.5f * x[i] * (1.f + std::erf(x[i] * float(M_SQRT1_2)));
+  // Eigen's vectorised erf (a rational fit, a couple of ulp): scalar std::erf
+  // cost ~8 % of an Inpaint-E forward.
+  Eigen::Map<Eigen::ArrayXf> a(x, Eigen::Index(n));
+  a = 0.5f * a * (1.f + (a * float(M_SQRT1_2)).erf());
 }
 
 void quick_gelu(float* x, size_t n) {
@@ -127,17 +133,13 @@ void timestep_embedding(double t, int dim, float* out) {
 }
 
 void softmax_rows(float* x, int rows, int cols) {
+  // Vectorised (Eigen's packet exp): the attention scores' softmax is
+  // T^2 * heads exps per layer, a fifth of a forward with scalar expf.
   for (int r = 0; r < rows; ++r) {
-    float* xr = x + size_t(r) * cols;
-    float m = -INFINITY;
-    for (int j = 0; j < cols; ++j) m = std::max(m, xr[j]);
-    float s = 0.f;
-    for (int j = 0; j < cols; ++j) {
-      xr[j] = std::exp(xr[j] - m);
-      s += xr[j];
-    }
-    const float inv = 1.f / s;
-    for (int j = 0; j < cols; ++j) xr[j] *= inv;
+    Eigen::Map<Eigen::ArrayXf> a(x + size_t(r) * cols, cols);
+    const float m = a.maxCoeff();
+    a = (a - m).exp();  // exp(-inf) = 0: masked keys drop out
+    a *= 1.f / a.sum();
   }
 }
 

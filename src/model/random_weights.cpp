@@ -1,0 +1,129 @@
+#include "blendedpc/model/random_weights.hpp"
+
+#include <cmath>
+
+#include "tensor_source.hpp"
+
+namespace bpc::model {
+
+namespace detail {
+InpaintEWeights load_inpaint_e_weights(TensorSource& src, const InpaintEConfig& cfg);
+UpsamplerWeights load_upsampler_weights(TensorSource& src, const UpsamplerConfig& cfg);
+
+namespace {
+uint64_t splitmix64(uint64_t& s) {
+  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+uint64_t fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+}  // namespace
+
+bool RandomSource::has(const std::string& name) const {
+  for (auto& p : absent_)
+    if (name.rfind(p, 0) == 0) return false;
+  return true;
+}
+
+const float* RandomSource::get(const std::string& name, const weights::Shape& shape) {
+  Entry e{name, shape, std::vector<float>(size_t(weights::shape_numel(shape)))};
+  auto& v = e.data;
+  if (name == "channel_scales" || name == "channel_biases") {
+    // The upstream buffers (point_e/models/configs.py "upsample"): scaled space.
+    const bool scales = name == "channel_scales";
+    for (size_t i = 0; i < v.size(); ++i)
+      v[i] = scales ? (i < 3 ? 2.f : 0.007843137255f) : (i < 3 ? 0.f : -1.f);
+  } else {
+    float mean = 0.f, sd = 0.02f;
+    if (shape.size() >= 2) {
+      sd = ends_with(name, "zero_conv.weight") ? 0.1f / std::sqrt(float(shape[1]))
+                                               : 1.f / std::sqrt(float(shape[1]));
+    } else if (ends_with(name, ".weight")) {  // a LayerNorm scale
+      mean = 1.f;
+      sd = 0.05f;
+    }
+    // Uniform on [-sqrt(3), sqrt(3)] sd: unit variance, cheap to draw.
+    uint64_t state = seed_ ^ fnv1a(name);
+    const float a = std::sqrt(3.f) * sd * 2.f / 16777216.f;
+    for (auto& x : v) x = mean + (float(splitmix64(state) >> 40) - 8388608.f) * a;
+  }
+  entries_.push_back(std::move(e));
+  return entries_.back().data.data();
+}
+
+}  // namespace detail
+
+InpaintEConfig inpaint_e_config(int width, int layers, int heads, int n_points, bool plain_blocks) {
+  InpaintEConfig c;
+  c.width = width;
+  c.layers = layers;
+  c.heads = heads;
+  c.n_points = n_points;
+  c.plain_blocks = plain_blocks;
+  return c;
+}
+
+UpsamplerConfig upsampler_config(int width, int layers, int heads, int n_points, int cond_points) {
+  UpsamplerConfig c;
+  c.width = width;
+  c.layers = layers;
+  c.heads = heads;
+  c.n_points = n_points;
+  c.cond_points = cond_points;
+  return c;
+}
+
+namespace {
+void to_writer(const detail::RandomSource& src, weights::SafeTensorsWriter& wr) {
+  for (auto& e : src.entries()) wr.add_f32(e.name, e.shape, e.data.data());
+}
+}  // namespace
+
+weights::SafeTensorsWriter tiny_inpaint_e_weights(const InpaintEConfig& cfg, uint64_t seed) {
+  detail::RandomSource src(seed);
+  detail::load_inpaint_e_weights(src, cfg);
+  weights::SafeTensorsWriter wr;
+  to_writer(src, wr);
+  wr.set_model("inpaint-e", {{"width", cfg.width},
+                             {"layers", cfg.layers},
+                             {"heads", cfg.heads},
+                             {"n_points", cfg.n_points},
+                             {"clip_dim", cfg.clip_dim}});
+  return wr;
+}
+
+weights::SafeTensorsWriter tiny_upsampler_weights(const UpsamplerConfig& cfg, uint64_t seed) {
+  detail::RandomSource src(seed);
+  detail::load_upsampler_weights(src, cfg);
+  weights::SafeTensorsWriter wr;
+  to_writer(src, wr);
+  wr.set_model("upsampler", {{"width", cfg.width},
+                             {"layers", cfg.layers},
+                             {"heads", cfg.heads},
+                             {"n_points", cfg.n_points},
+                             {"cond_points", cfg.cond_points},
+                             {"grid_tokens", cfg.grid_tokens}});
+  return wr;
+}
+
+InpaintE random_inpaint_e(const InpaintEConfig& cfg, uint64_t seed, int max_batch) {
+  auto src = std::make_shared<detail::RandomSource>(seed);
+  InpaintEWeights w = detail::load_inpaint_e_weights(*src, cfg);
+  return InpaintE(cfg, std::move(w), src, max_batch);
+}
+
+Upsampler random_upsampler(const UpsamplerConfig& cfg, uint64_t seed, int max_batch) {
+  auto src = std::make_shared<detail::RandomSource>(seed);
+  UpsamplerWeights w = detail::load_upsampler_weights(*src, cfg);
+  return Upsampler(cfg, std::move(w), src, max_batch);
+}
+
+}  // namespace bpc::model

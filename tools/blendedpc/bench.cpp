@@ -1,0 +1,185 @@
+// blendedpc bench: full-size random models in memory; times one Inpaint-E
+// forward on the CFG pair and one upsampler forward, with the machine's
+// sgemm rate on a model-shaped product measured in the same run.
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "blendedpc/core/threads.hpp"
+#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/nn/ops.hpp"
+#include "cli.hpp"
+
+namespace bpc::cli {
+
+namespace {
+
+struct BenchOptions {
+  bool json = false;
+  bool edit = false;  // reserved: the edit-pipeline bench
+  int steps = 0;      // reserved: with --edit
+  int repeats = 2;    // timed runs per forward (best is reported)
+  bool skip_upsampler = false;
+};
+
+double now_s() {
+  using namespace std::chrono;
+  return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
+
+std::string cpu_model() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) {
+      auto p = line.find(':');
+      if (p != std::string::npos) {
+        auto s = line.substr(p + 1);
+        while (!s.empty() && s.front() == ' ') s.erase(0, 1);
+        return s;
+      }
+    }
+  return "unknown";
+}
+
+// Peak resident set size in MiB (VmHWM; ru_maxrss as a fallback).
+double peak_rss_mib() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss / 1024.0;
+}
+
+// Best of `repeats` timings of f (after one untimed warm-up).
+template <class F>
+double best_time(int repeats, F&& f) {
+  f();
+  double best = 1e30;
+  for (int r = 0; r < repeats; ++r) {
+    double t0 = now_s();
+    f();
+    best = std::min(best, now_s() - t0);
+  }
+  return best;
+}
+
+// sgemm on the shape of Inpaint-E's fused qkv projection: [1026, 512] x [512, 1536].
+double sgemm_gflops() {
+  const int m = 1026, k = 512, n = 1536;
+  std::vector<float> a(size_t(m) * k, 0.5f), b(size_t(n) * k, 0.25f), c(size_t(m) * n);
+  const double s = best_time(5, [&] { nn::gemm(false, true, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n); });
+  return 2.0 * m * n * k / s / 1e9;
+}
+
+void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
+  uint32_t s = seed * 2654435761u + 1;
+  for (auto& x : v) {
+    s = s * 1664525u + 1013904223u;
+    x = lo + (hi - lo) * float(s >> 8) / 16777216.f;
+  }
+}
+
+int run_bench(const BenchOptions& o) {
+  if (o.edit) {
+    print_error("'bench --edit' is not built yet (the edit pipeline issue)");
+    return 1;
+  }
+  const int threads = num_threads();
+  const double sgemm = sgemm_gflops();
+  if (!o.json) std::printf("cpu: %s, threads: %d\nsgemm 1026x512 * 512x1536: %.1f GFLOP/s\n", cpu_model().c_str(), threads, sgemm);
+
+  // Inpaint-E at the real size (base40M-textvec + 12 control blocks); the
+  // unused backbone.resblocks are not generated.
+  const model::InpaintEConfig icfg = model::inpaint_e_config(512, 12, 8, 1024, /*plain_blocks=*/false);
+  double t_gen = now_s();
+  model::InpaintE inpaint = model::random_inpaint_e(icfg, 1, 2);
+  t_gen = now_s() - t_gen;
+  const int n = icfg.n_points;
+  std::vector<float> x(2 * 6 * n), emb(2 * icfg.clip_dim, 0.f), guidance(6 * n), out(2 * 12 * n);
+  fill(x, 1, -1.f, 1.f);
+  fill(guidance, 2, -0.4f, 0.4f);
+  for (int i = 0; i < icfg.clip_dim; ++i) emb[i] = 1.f / std::sqrt(float(icfg.clip_dim));  // text half; second row 0
+  std::vector<int> t = {700, 700};
+  double t_prepare = now_s();
+  model::GuidanceCache cache = inpaint.prepare_guidance(guidance);  // once per sampling pass
+  t_prepare = now_s() - t_prepare;
+  const std::vector<int> shared = {0, 0};
+  const double t_cfg = best_time(o.repeats, [&] { inpaint.forward(x, t, emb, cache, shared, out); });
+  std::vector<float> g2(2 * 6 * n);
+  std::copy(guidance.begin(), guidance.end(), g2.begin());
+  std::copy(guidance.begin(), guidance.end(), g2.begin() + 6 * n);
+  const double t_uncached = best_time(1, [&] { inpaint.forward_uncached(x, t, emb, g2, out); });
+  const double f_cfg = inpaint.forward_flops(2, true), f_unc = inpaint.forward_flops(2, false);
+  if (!o.json) {
+    std::printf("inpaint-e (W %d, L %d, H %d, %d tokens): weights generated in %.2f s, guidance prepared in %.3f s\n",
+                icfg.width, icfg.layers, icfg.heads, icfg.tokens(), t_gen, t_prepare);
+    std::printf("  CFG-pair forward (cached guidance): %.3f s, %.1f GFLOP, %.1f GFLOP/s (%.0f %% of sgemm); "
+                "reference PyTorch 3.38 s (%.2fx), target <= 1.35 s\n",
+                t_cfg, f_cfg / 1e9, f_cfg / t_cfg / 1e9, 100 * f_cfg / t_cfg / 1e9 / sgemm, 3.38 / t_cfg);
+    std::printf("  CFG-pair forward (uncached):        %.3f s, %.1f GFLOP, %.1f GFLOP/s\n", t_uncached,
+                f_unc / 1e9, f_unc / t_uncached / 1e9);
+  }
+
+  double t_up = 0, f_up = 0, f_up_upstream = 0;
+  model::UpsamplerConfig ucfg = model::upsampler_config(512, 12, 8, 3072, 1024);
+  if (!o.skip_upsampler) {
+    model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
+    std::vector<float> ux(6 * ucfg.n_points), low(6 * ucfg.cond_points), uout(12 * ucfg.n_points);
+    fill(ux, 3, -1.f, 1.f);
+    fill(low, 4, 0.f, 0.4f);
+    std::vector<int> ut = {500};
+    t_up = best_time(std::max(1, o.repeats - 1), [&] { up.forward(ux, ut, low, uout); });
+    f_up = up.forward_flops(1);
+    f_up_upstream = up.upstream_forward_flops(1);
+    if (!o.json)
+      std::printf("upsampler (%d tokens, computed as %d): forward %.3f s, %.1f GFLOP (upstream sequence %.1f), "
+                  "%.1f GFLOP/s (%.0f %% of sgemm); reference PyTorch 15.5 s (%.2fx), target <= 6.2 s\n",
+                  ucfg.tokens(), ucfg.collapsed_tokens(), t_up, f_up / 1e9, f_up_upstream / 1e9, f_up / t_up / 1e9,
+                  100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
+  }
+  const double rss = peak_rss_mib();
+  if (o.json) {
+    nlohmann::ordered_json j;
+    j["cpu"] = cpu_model();
+    j["threads"] = threads;
+    j["sgemm_gflops"] = sgemm;
+    j["inpaint_e_cfg_forward_s"] = t_cfg;
+    j["inpaint_e_cfg_forward_gflop"] = f_cfg / 1e9;
+    j["inpaint_e_cfg_forward_gflops"] = f_cfg / t_cfg / 1e9;
+    j["inpaint_e_cfg_forward_uncached_s"] = t_uncached;
+    j["inpaint_e_guidance_prepare_s"] = t_prepare;
+    if (!o.skip_upsampler) {
+      j["upsampler_forward_s"] = t_up;
+      j["upsampler_forward_gflop"] = f_up / 1e9;
+      j["upsampler_forward_gflops"] = f_up / t_up / 1e9;
+    }
+    j["peak_rss_mib"] = rss;
+    std::printf("%s\n", j.dump().c_str());
+  } else {
+    std::printf("peak RSS: %.0f MiB\n", rss);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void register_bench(CLI::App& app, Context& ctx) {
+  auto o = std::make_shared<BenchOptions>();
+  auto* sub = app.add_subcommand("bench", "Benchmark the models at full size (random weights in memory)");
+  sub->add_flag("--json", o->json, "Print one JSON object");
+  sub->add_flag("--edit", o->edit, "Also time one edit run (not built yet)");
+  sub->add_option("--steps", o->steps, "Heun steps of the --edit run (not built yet)");
+  sub->add_option("--repeats", o->repeats, "Timed runs per forward; the best is reported")->check(CLI::PositiveNumber);
+  sub->add_flag("--no-upsampler", o->skip_upsampler, "Skip the upsampler forward");
+  add_common_flags(sub, ctx);
+  sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
+}
+
+}  // namespace bpc::cli
