@@ -51,10 +51,16 @@ function(bpc_tests name)
       target_link_libraries(${exe} PRIVATE bpc_testing GTest::gtest GTest::gtest_main)
       # tests/cli runs the real executable: build it first.
       if(name STREQUAL "cli")
-        add_dependencies(${exe} blendedpc)
+        add_dependencies(${exe} blendedpc make-tiny-weights)
+        target_link_libraries(${exe} PRIVATE bpc_io bpc_core)  # to read what the CLI wrote
+        target_compile_definitions(${exe} PRIVATE BLENDEDPC_TEST_BINARY_DIR="${PROJECT_BINARY_DIR}")
+      endif()
+      set(labels "${kind}\\;${name}")
+      if(name STREQUAL "cli")
+        set(labels "tiny\\;cli")  # the real CLI on tiny generated weights
       endif()
       gtest_discover_tests(${exe}
-        PROPERTIES LABELS "${kind};${name}"
+        PROPERTIES LABELS "${labels}"
         DISCOVERY_TIMEOUT 60)
     endif()
   endforeach()

@@ -1,0 +1,44 @@
+#pragma once
+// Input preparation for an edit (BlendedPC run_inference.py; fixtures README
+// §5 "Input preparation"): the cloud in the Point-E frame, FPS to 4096 then to
+// the model's N points, and the copy guidance in encode() layout.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "blendedpc/io/frames.hpp"
+#include "blendedpc/io/point_cloud.hpp"
+
+namespace bpc::edit {
+
+inline constexpr int kFirstFpsPoints = 4096;
+
+enum class InputFrame {
+  shapetalk_npz,  // ShapeTalk NPZ: P = (-z, x, y), no rescaling
+  y_up,           // any other Y-up file: bbox-centred, scaled to radius 0.4, then P = (-z, x, y)
+  z_up,           // a Z-up file (Point-E's frame): bbox-centred, scaled to radius 0.4
+};
+// ShapeTalk NPZ when the file is an .npz holding `pointcloud`; else by `up` ("y" | "z").
+InputFrame detect_frame(const std::filesystem::path& path, const std::string& up);
+std::string frame_description(InputFrame f);
+
+struct Prepared {
+  int64_t source_points = 0;
+  io::Normalization norm;           // source frame -> normalised (before the axis map)
+  InputFrame frame = InputFrame::y_up;
+  io::Coords fps_coords;            // the 4096 (or all, if fewer) FPS points, Point-E frame
+  std::vector<int> fps_indices;     // into the source cloud
+  io::Coords model_coords;          // N points, Point-E frame (blending's index space)
+  std::vector<int> model_indices;   // into the source cloud
+  std::vector<int> model_in_fps;    // into fps_coords
+  std::vector<float> full_guidance; // [6, N]: xyz, RGB 0 (encode() of a colourless cloud)
+  // Point-E frame -> the source file's frame and scale (exact inverse).
+  io::Coords to_source(const io::Coords& pointe) const;
+};
+
+// start_first / start_second: FPS start indices (upstream draws them with
+// random.randrange; pass recorded ones to reproduce a run).
+Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
+                       int64_t start_second);
+
+}  // namespace bpc::edit

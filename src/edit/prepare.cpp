@@ -1,0 +1,73 @@
+#include "blendedpc/edit/prepare.hpp"
+
+#include <algorithm>
+
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/edit/pipeline.hpp"
+#include "blendedpc/io/fps.hpp"
+#include "blendedpc/io/npy.hpp"
+
+namespace bpc::edit {
+
+namespace fs = std::filesystem;
+
+InputFrame detect_frame(const fs::path& path, const std::string& up) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (ext == ".npz") {
+    auto arrays = io::read_npz_arrays(path);
+    if (arrays.count("pointcloud")) return InputFrame::shapetalk_npz;
+  }
+  if (up == "z") return InputFrame::z_up;
+  if (up == "y") return InputFrame::y_up;
+  throw InputError("--up", "expected y or z, got '" + up + "'");
+}
+
+std::string frame_description(InputFrame f) {
+  switch (f) {
+    case InputFrame::shapetalk_npz: return "ShapeTalk NPZ, Y up, used at its own scale";
+    case InputFrame::y_up: return "Y up, bbox-centred and scaled to radius 0.4";
+    case InputFrame::z_up: return "Z up, bbox-centred and scaled to radius 0.4";
+  }
+  return "?";
+}
+
+io::Coords Prepared::to_source(const io::Coords& pointe) const {
+  io::Coords c = frame == InputFrame::z_up ? pointe : io::pointe_to_shapetalk(pointe);
+  return frame == InputFrame::shapetalk_npz ? c : norm.invert(c);
+}
+
+Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
+                       int64_t start_second) {
+  Prepared p;
+  p.frame = frame;
+  p.source_points = cloud.size();
+  if (cloud.size() < n_points)
+    throw InputError("input", "has " + std::to_string(cloud.size()) + " points; the model needs at least " +
+                                  std::to_string(n_points) + " (sample a mesh with more points)");
+  io::Coords c = cloud.coords;
+  if (frame != InputFrame::shapetalk_npz) {
+    // ShapeTalk-like scale: bbox centre at the origin, largest radius kShapeTalkRadius.
+    io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
+    p.norm.center = u.center;
+    p.norm.scale = u.scale * kShapeTalkRadius;
+    c = p.norm.apply(c);
+  }
+  io::Coords pe = frame == InputFrame::z_up ? c : io::shapetalk_to_pointe(c);
+  p.fps_indices = io::farthest_point_sample(pe, kFirstFpsPoints, start_first);
+  p.fps_coords.resize(int(p.fps_indices.size()), 3);
+  for (size_t i = 0; i < p.fps_indices.size(); ++i) p.fps_coords.row(int(i)) = pe.row(p.fps_indices[i]);
+  p.model_in_fps = io::farthest_point_sample(p.fps_coords, n_points, start_second);
+  p.model_coords.resize(n_points, 3);
+  p.model_indices.resize(size_t(n_points));
+  for (int i = 0; i < n_points; ++i) {
+    p.model_coords.row(i) = p.fps_coords.row(p.model_in_fps[size_t(i)]);
+    p.model_indices[size_t(i)] = p.fps_indices[size_t(p.model_in_fps[size_t(i)])];
+  }
+  p.full_guidance.assign(size_t(6) * n_points, 0.f);  // RGB 0: encode() of a colourless cloud
+  for (int i = 0; i < n_points; ++i)
+    for (int k = 0; k < 3; ++k) p.full_guidance[size_t(k) * n_points + i] = p.model_coords(i, k);
+  return p;
+}
+
+}  // namespace bpc::edit

@@ -1,0 +1,125 @@
+#include "blendedpc/text/tiny_clip.hpp"
+
+#include <cmath>
+#include <map>
+
+#include "blendedpc/text/tokenizer.hpp"
+
+namespace bpc::text {
+
+namespace {
+std::string utf8_of(char32_t c) {
+  std::string s;
+  if (c < 0x80) s += char(c);
+  else if (c < 0x800) { s += char(0xC0 | (c >> 6)); s += char(0x80 | (c & 0x3F)); }
+  else { s += char(0xE0 | (c >> 12)); s += char(0x80 | ((c >> 6) & 0x3F)); s += char(0x80 | (c & 0x3F)); }
+  return s;
+}
+
+uint64_t splitmix64(uint64_t& s) {
+  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+uint64_t fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+}  // namespace
+
+std::string learn_bpe_merges(const std::vector<std::string>& corpus, int n_merges) {
+  std::map<std::vector<std::string>, int> words;  // symbol sequence -> count
+  for (auto& line : corpus)
+    for (auto& w : split_words(clean_text(line))) {
+      std::vector<std::string> sym;
+      for (unsigned char b : w) sym.push_back(utf8_of(byte_to_unicode(b)));
+      if (sym.empty()) continue;
+      sym.back() += "</w>";
+      words[sym]++;
+    }
+  std::string out;
+  for (int m = 0; m < n_merges; ++m) {
+    std::map<std::pair<std::string, std::string>, int> pairs;
+    for (auto& [sym, cnt] : words)
+      for (size_t i = 0; i + 1 < sym.size(); ++i) pairs[{sym[i], sym[i + 1]}] += cnt;
+    if (pairs.empty()) break;
+    auto best = pairs.begin();
+    for (auto it = pairs.begin(); it != pairs.end(); ++it)
+      if (it->second > best->second) best = it;  // map order: ties keep the smallest pair
+    auto [a, b] = best->first;
+    out += a + " " + b + "\n";
+    std::map<std::vector<std::string>, int> next;
+    for (auto& [sym, cnt] : words) {
+      std::vector<std::string> s2;
+      for (size_t i = 0; i < sym.size(); ++i) {
+        if (i + 1 < sym.size() && sym[i] == a && sym[i + 1] == b) {
+          s2.push_back(a + b);
+          ++i;
+        } else {
+          s2.push_back(sym[i]);
+        }
+      }
+      next[s2] += cnt;
+    }
+    words.swap(next);
+  }
+  return out;
+}
+
+const std::vector<std::string>& default_prompt_corpus() {
+  static const std::vector<std::string> c = {
+      "COPY", "shorter legs", "longer legs", "thinner legs", "thicker legs", "the target has shorter legs",
+      "the chair has a taller back", "a shorter back", "a thicker seat", "a thinner seat", "wider seat",
+      "the target has arms", "no arms", "curved back", "straight legs", "the legs are splayed",
+      "a thicker top", "a thinner top", "a round top", "a square top", "the table top is thicker",
+      "longer table legs", "a wider support", "the lamp has a larger shade", "a smaller shade",
+      "a thicker tube", "a thinner tube", "a taller lamp", "rounded base", "a wider base", "a bigger bulb",
+      "it has shorter legs", "it has a thinner back", "a chair with short legs", "a table with thick top",
+      "a lamp with a large shade"};
+  return c;
+}
+
+weights::SafeTensorsWriter tiny_clip_text_weights(int width, int layers, int heads, int embed_dim,
+                                                  const std::string& merges_text, uint64_t seed, int context) {
+  Tokenizer tok = Tokenizer::from_merges_text(merges_text);
+  const int vocab = tok.vocab_size();
+  weights::SafeTensorsWriter w;
+  auto add = [&](const std::string& name, const weights::Shape& shape, float mean, float sd) {
+    std::vector<float> v(size_t(weights::shape_numel(shape)));
+    uint64_t s = seed ^ fnv1a(name);
+    const float a = std::sqrt(3.f) * sd * 2.f / 16777216.f;
+    for (auto& x : v) x = mean + (float(splitmix64(s) >> 40) - 8388608.f) * a;
+    w.add_f32(name, shape, v.data());
+  };
+  const float lin = 1.f / std::sqrt(float(width));
+  add("token_embedding.weight", {vocab, width}, 0.f, 0.02f);
+  add("positional_embedding", {context, width}, 0.f, 0.01f);
+  for (int i = 0; i < layers; ++i) {
+    std::string p = "transformer.resblocks." + std::to_string(i) + ".";
+    add(p + "attn.in_proj_weight", {3 * width, width}, 0.f, lin);
+    add(p + "attn.in_proj_bias", {3 * width}, 0.f, 0.02f);
+    add(p + "attn.out_proj.weight", {width, width}, 0.f, lin);
+    add(p + "attn.out_proj.bias", {width}, 0.f, 0.02f);
+    add(p + "ln_1.weight", {width}, 1.f, 0.05f);
+    add(p + "ln_1.bias", {width}, 0.f, 0.02f);
+    add(p + "mlp.c_fc.weight", {4 * width, width}, 0.f, lin);
+    add(p + "mlp.c_fc.bias", {4 * width}, 0.f, 0.02f);
+    add(p + "mlp.c_proj.weight", {width, 4 * width}, 0.f, 1.f / std::sqrt(float(4 * width)));
+    add(p + "mlp.c_proj.bias", {width}, 0.f, 0.02f);
+    add(p + "ln_2.weight", {width}, 1.f, 0.05f);
+    add(p + "ln_2.bias", {width}, 0.f, 0.02f);
+  }
+  add("ln_final.weight", {width}, 1.f, 0.05f);
+  add("ln_final.bias", {width}, 0.f, 0.02f);
+  add("text_projection", {width, embed_dim}, 0.f, lin);
+  float ls = std::log(1.f / 0.07f);
+  w.add_f32("logit_scale", {1}, &ls);
+  w.add("bpe_merges", weights::DType::U8, {int64_t(merges_text.size())}, merges_text.data());
+  w.set_model("clip-text", {{"width", width}, {"layers", layers}, {"heads", heads}, {"context", context},
+                            {"embed_dim", embed_dim}, {"vocab", vocab}});
+  return w;
+}
+
+}  // namespace bpc::text

@@ -1,0 +1,168 @@
+// `blendedpc edit` end to end through the real CLI on tiny generated weights
+// (label tiny): a real Sweet Home 3D chair mesh and a chair this test builds.
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/io/read.hpp"
+#include "testing/testing.hpp"
+
+namespace fs = std::filesystem;
+using bpc::testing::run_command;
+
+namespace {
+
+std::string bin() { return bpc::testing::blendedpc_bin().string(); }
+fs::path tiny_tool() { return fs::path(BLENDEDPC_TEST_BINARY_DIR) / "tools/make-tiny-weights/make-tiny-weights"; }
+
+// Tiny models, generated once per test binary run.
+const fs::path& tiny_models() {
+  static fs::path dir = [] {
+    fs::path d = fs::path(BLENDEDPC_TEST_BINARY_DIR) / "test-scratch" / "tiny-models";
+    std::string out;
+    int rc = run_command(tiny_tool().string() + " --out " + d.string(), &out);
+    if (rc != 0) throw std::runtime_error("make-tiny-weights failed: " + out);
+    return d;
+  }();
+  return dir;
+}
+
+// A chair the project generates: seat slab, four legs, a back, Y up, with
+// ShapeNet-part labels of BlendedPC's table (back 0, seat 1, leg 2).
+void write_generated_chair(const fs::path& ply, const fs::path& labels_txt, int n = 6000) {
+  std::mt19937 g(7);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  struct Box { float x0, x1, y0, y1, z0, z1; int label; };
+  std::vector<Box> boxes = {
+      {-0.25f, 0.25f, 0.40f, 0.46f, -0.25f, 0.25f, 1},                      // seat
+      {-0.25f, 0.25f, 0.46f, 1.00f, -0.25f, -0.20f, 0},                     // back
+      {-0.25f, -0.20f, 0.f, 0.40f, -0.25f, -0.20f, 2}, {0.20f, 0.25f, 0.f, 0.40f, -0.25f, -0.20f, 2},
+      {-0.25f, -0.20f, 0.f, 0.40f, 0.20f, 0.25f, 2},   {0.20f, 0.25f, 0.f, 0.40f, 0.20f, 0.25f, 2}};
+  std::ofstream f(ply), l(labels_txt);
+  f << "ply\nformat ascii 1.0\nelement vertex " << n << "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+  for (int i = 0; i < n; ++i) {
+    const Box& b = boxes[size_t(i) % boxes.size()];
+    f << b.x0 + u(g) * (b.x1 - b.x0) << " " << b.y0 + u(g) * (b.y1 - b.y0) << " " << b.z0 + u(g) * (b.z1 - b.z0) << "\n";
+    l << b.label << "\n";
+  }
+}
+
+fs::path sweethome_chair() {
+  return bpc::testing::realdata_dir() / "sweethome3d/chairs/BlendSwap-CC-0__chair2/chair2.obj";
+}
+
+std::string edit_cmd(const fs::path& in, const fs::path& out, const std::string& extra) {
+  return bin() + " edit --quiet --in " + in.string() + " --category chair --prompt 'shorter legs' --models " +
+         tiny_models().string() + " --out " + out.string() + " " + extra;
+}
+
+double bbox_diag(const bpc::io::PointCloud& pc) {
+  Eigen::Vector3f lo = pc.coords.colwise().minCoeff(), hi = pc.coords.colwise().maxCoeff();
+  return (hi - lo).norm();
+}
+
+}  // namespace
+
+TEST(EditCli, GeneratedChairWithLabelsWritesEveryOutput) {
+  bpc::testing::ScratchDir dir("edit");
+  write_generated_chair(dir / "chair.ply", dir / "labels.txt");
+  std::string out;
+  int rc = run_command(edit_cmd(dir / "chair.ply", dir / "out", "--part leg --labels " + (dir / "labels.txt").string() +
+                                                                   " --steps 16 --t-r 5 --upsample-steps 8"), &out);
+  ASSERT_EQ(rc, 0) << out;
+  for (const char* f : {"output.ply", "output_1024.ply", "copy.ply", "masked.ply", "input_1024.ply", "metadata.json"})
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  auto o = bpc::io::read_point_cloud(dir / "out" / "output.ply");
+  EXPECT_EQ(o.size(), 4096);
+  EXPECT_TRUE(o.has_rgb());
+  auto meta = nlohmann::json::parse(bpc::read_file_text(dir / "out" / "metadata.json"));
+  EXPECT_EQ(meta["part"], "leg");
+  EXPECT_EQ(meta["transition_step"].get<int>(), 16 - 5);
+  EXPECT_GT(meta["points_edited"].get<int>(), 0);
+  EXPECT_EQ(meta["models"]["inpaint_e"]["sha256"].get<std::string>().size(), 64u);
+  // No staging folder is left behind.
+  for (auto& e : fs::directory_iterator(dir.path()))
+    EXPECT_EQ(e.path().string().find(".partial-"), std::string::npos) << e.path();
+}
+
+// The real mesh, full default settings (64 + 64 steps), segmentation by the tiny PointNet.
+TEST(EditCli, RealChairMeshDefaultsKeptPointsFollowTheCopyAndRunsAreReproducible) {
+  if (!fs::exists(sweethome_chair())) GTEST_SKIP() << "realdata absent";
+  bpc::testing::ScratchDir dir("edit");
+  std::string out;
+  int rc = run_command(edit_cmd(sweethome_chair(), dir / "a", "--part seat --threads 2 --record-noise " + (dir / "noise.safetensors").string()), &out);
+  ASSERT_EQ(rc, 0) << out;
+  auto in = bpc::io::read_point_cloud(dir / "a" / "input_1024.ply");
+  auto o1024 = bpc::io::read_point_cloud(dir / "a" / "output_1024.ply");
+  auto copy = bpc::io::read_point_cloud(dir / "a" / "copy.ply");
+  auto masked = bpc::io::read_point_cloud(dir / "a" / "masked.ply");
+  ASSERT_EQ(o1024.size(), 1024);
+  ASSERT_EQ(masked.labels.size(), 1024u);
+  EXPECT_EQ(bpc::io::read_point_cloud(dir / "a" / "output.ply").size(), 4096);
+  // Kept points: the edit's last prediction on the copy trajectory's state,
+  // at sigma ~1e-3 (t = 0): within a small fraction of the shape's size.
+  const double diag = bbox_diag(in);
+  double worst = 0;
+  int kept = 0;
+  for (int i = 0; i < 1024; ++i)
+    if (masked.labels[size_t(i)] == 0) {
+      ++kept;
+      worst = std::max(worst, double((o1024.coords.row(i) - copy.coords.row(i)).norm()));
+    }
+  std::printf("kept points: %d, max distance output vs copy = %.4g (%.3g %% of the bbox diagonal)\n", kept, worst,
+              100 * worst / diag);
+  EXPECT_GT(kept, 0);
+  EXPECT_LT(worst, 0.05 * diag);
+
+  // Same seed: bit-identical; another thread count: identical; replayed noise: identical.
+  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "b", "--part seat --threads 1"), &out), 0) << out;
+  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "c", "--part seat --threads 2 --seed 99 --noise " +
+                                                                 (dir / "noise.safetensors").string()), &out), 0) << out;
+  for (const char* f : {"output.ply", "output_1024.ply", "copy.ply"}) {
+    EXPECT_EQ(bpc::sha256_file(dir / "a" / f), bpc::sha256_file(dir / "b" / f)) << f << ": threads 2 vs 1";
+  }
+  // --seed 99 changes the FPS starts, so only the noise replay of the same input matters here:
+  // compare a replay with the same seed instead.
+  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "d", "--part seat --noise " + (dir / "noise.safetensors").string()), &out), 0) << out;
+  EXPECT_EQ(bpc::sha256_file(dir / "a" / "output.ply"), bpc::sha256_file(dir / "d" / "output.ply")) << "noise replay";
+}
+
+TEST(EditCli, BadInputGivesClearErrorsAndExitTwo) {
+  bpc::testing::ScratchDir dir("edit");
+  write_generated_chair(dir / "chair.ply", dir / "labels.txt", 2000);
+  std::ofstream(dir / "short.txt") << "0 1 0\n";
+  {
+    std::ofstream z(dir / "zeros.txt"), a(dir / "ones.txt");
+    for (int i = 0; i < 2000; ++i) { z << "0\n"; a << "1\n"; }
+  }
+  struct Case { std::string extra, expect; };
+  std::vector<Case> cases = {
+      {"--part leg --labels " + (dir / "labels.txt").string() + " --mode sideways", "unknown mode"},
+      {"--part leg --labels " + (dir / "labels.txt").string() + " --t-r 65", "--t-r"},
+      {"--mask " + (dir / "zeros.txt").string(), "nothing to edit"},
+      {"--mask " + (dir / "ones.txt").string(), "covers every point"},
+      {"--mask " + (dir / "short.txt").string(), "has 3 values"},
+      {"--part wing --labels " + (dir / "labels.txt").string(), "wing"},
+  };
+  std::string out;
+  for (auto& c : cases) {
+    int rc = run_command(edit_cmd(dir / "chair.ply", dir / "out", c.extra), &out);
+    EXPECT_EQ(rc, 2) << c.extra << "\n" << out;
+    EXPECT_NE(out.find("blendedpc: error:"), std::string::npos) << out;
+    EXPECT_NE(out.find(c.expect), std::string::npos) << c.extra << " -> " << out;
+  }
+  // Missing model files name the file and how to get them.
+  int rc = run_command(bin() + " edit --quiet --in " + (dir / "chair.ply").string() +
+                           " --category chair --prompt legs --models " + (dir / "nomodels").string(), &out);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("inpaint-e-chair.safetensors"), std::string::npos) << out;
+  EXPECT_NE(out.find("get-models"), std::string::npos) << out;
+  // No category and a path that names none.
+  rc = run_command(bin() + " edit --quiet --in " + (dir / "chair.ply").string() + " --prompt legs --models " +
+                       tiny_models().string(), &out);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("--category"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(dir / "out"));
+}

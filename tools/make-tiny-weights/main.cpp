@@ -1,0 +1,80 @@
+// make-tiny-weights --out DIR [--seed S] [--categories chair,table,lamp | --all-categories]
+// Writes deterministic tiny model files of every kind the edit needs, with the
+// layout of real converted files: inpaint-e-<C>, upsampler, clip-vit-l14-text
+// (with a small BPE vocabulary learned from a prompt corpus), pointnet-seg-<C>.
+// They have random weights: their edits are not meaningful. For CLI tests, CI
+// and the demo until real models are converted.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/segment/parts.hpp"
+#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/text/tiny_clip.hpp"
+
+namespace fs = std::filesystem;
+
+int main(int argc, char** argv) {
+  CLI::App app{"Write deterministic tiny blendedpc model files (random weights, for tests)"};
+  std::string out;
+  uint64_t seed = 1;
+  std::string categories = "chair,table,lamp";
+  bool all = false;
+  int width = 32, layers = 2, heads = 2, points = 1024, up_points = 3072;
+  int clip_width = 32, clip_layers = 2, clip_heads = 2, merges = 256;
+  app.add_option("--out", out, "Models folder to write")->required();
+  app.add_option("--seed", seed, "Seed of every tensor")->capture_default_str();
+  app.add_option("--categories", categories, "Categories for inpaint-e and pointnet-seg")->capture_default_str();
+  app.add_flag("--all-categories", all, "Every category with a segmenter");
+  app.add_option("--width", width, "Inpaint-E / upsampler width")->capture_default_str();
+  app.add_option("--layers", layers)->capture_default_str();
+  app.add_option("--heads", heads)->capture_default_str();
+  app.add_option("--points", points, "Base points (the upsampler is conditioned on them)")->capture_default_str();
+  app.add_option("--upsample-points", up_points, "New points the upsampler adds")->capture_default_str();
+  app.add_option("--clip-width", clip_width)->capture_default_str();
+  app.add_option("--clip-layers", clip_layers)->capture_default_str();
+  app.add_option("--clip-heads", clip_heads)->capture_default_str();
+  app.add_option("--merges", merges, "BPE merges learned for the tiny vocabulary")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    fs::create_directories(out);
+    std::vector<std::string> cats;
+    if (all) {
+      for (auto& c : bpc::segment::all_categories())
+        if (c.has_segmenter) cats.push_back(c.name);
+    } else {
+      std::stringstream ss(categories);
+      for (std::string c; std::getline(ss, c, ',');)
+        if (!c.empty()) cats.push_back(bpc::segment::segmentable_category(c).name);
+    }
+    auto write = [&](const bpc::weights::SafeTensorsWriter& w, const std::string& name) {
+      w.write(fs::path(out) / name);
+      std::printf("wrote %s\n", (fs::path(out) / name).c_str());
+    };
+    uint64_t k = 0;
+    for (auto& c : cats) {
+      auto cfg = bpc::model::inpaint_e_config(width, layers, heads, points);
+      auto w = bpc::model::tiny_inpaint_e_weights(cfg, seed * 1000 + (++k));
+      write(w, "inpaint-e-" + c + ".safetensors");
+      const auto& cat = bpc::segment::find_category(c);
+      write(bpc::segment::tiny_pointnet_seg_weights(cat.num_parts(), seed * 1000 + 100 + k, c, bpc::weights::DType::F16),
+            "pointnet-seg-" + c + ".safetensors");
+    }
+    write(bpc::model::tiny_upsampler_weights(bpc::model::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
+          "upsampler.safetensors");
+    std::string m = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), merges);
+    write(bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 768, m, seed * 1000 + 600),
+          "clip-vit-l14-text.safetensors");
+    std::printf("NOTE: these are tiny models with random weights; their edits are not meaningful.\n");
+  } catch (const bpc::InputError& e) {
+    std::fprintf(stderr, "make-tiny-weights: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "make-tiny-weights: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
