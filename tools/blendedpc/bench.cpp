@@ -3,15 +3,21 @@
 // sgemm rate on a model-shaped product measured in the same run.
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <string>
 #include <vector>
 
 #include "blendedpc/core/threads.hpp"
+#include "blendedpc/diffusion/noise.hpp"
+#include "blendedpc/edit/blended.hpp"
 #include "blendedpc/model/random_weights.hpp"
 #include "blendedpc/nn/ops.hpp"
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/core/progress.hpp"
 #include "cli.hpp"
 
 namespace bpc::cli {
@@ -20,8 +26,8 @@ namespace {
 
 struct BenchOptions {
   bool json = false;
-  bool edit = false;  // reserved: the edit-pipeline bench
-  int steps = 0;      // reserved: with --edit
+  bool edit = false;  // also time a full-size edit (copy pass, edit pass from tau, upsampler)
+  int steps = 64;     // with --edit: Heun steps actually run per stage (fewer: extrapolated)
   int repeats = 2;    // timed runs per forward (best is reported)
   bool skip_upsampler = false;
 };
@@ -87,10 +93,6 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
 }
 
 int run_bench(const BenchOptions& o) {
-  if (o.edit) {
-    print_error("'bench --edit' is not built yet (the edit pipeline issue)");
-    return 1;
-  }
   const int threads = num_threads();
   const double sgemm = sgemm_gflops();
   if (!o.json) std::printf("cpu: %s, threads: %d\nsgemm 1026x512 * 512x1536: %.1f GFLOP/s\n", cpu_model().c_str(), threads, sgemm);
@@ -144,6 +146,51 @@ int run_bench(const BenchOptions& o) {
                   ucfg.tokens(), ucfg.collapsed_tokens(), t_up, f_up / 1e9, f_up_upstream / 1e9, f_up / t_up / 1e9,
                   100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
   }
+  // ---- the edit: copy pass (2n-1 calls), edit pass from tau = n - t_r, upsampler (2n-1 calls)
+  constexpr int kSteps = 64, kTr = 20;
+  const int64_t full_base_calls = (2 * kSteps - 1) + (2 * kTr - 1);  // 127 + 39
+  const int64_t full_up_calls = 2 * kSteps - 1;
+  const double floor_flop = double(full_base_calls) * f_cfg + double(full_up_calls) * f_up;
+  double edit_s = 0, edit_base_call_s = 0, edit_up_call_s = 0, edit_measured_s = 0;
+  int edit_steps = 0;
+  if (o.edit) {
+    if (o.skip_upsampler) throw InputError("--edit", "needs the upsampler (drop --no-upsampler)");
+    model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
+    edit::EditInputs in;
+    in.full_guidance.resize(size_t(6) * n);
+    fill(in.full_guidance, 5, -0.4f, 0.4f);
+    for (int i = 3 * n; i < 6 * n; ++i) in.full_guidance[size_t(i)] = 0.f;  // RGB 0
+    for (int i = 0; i < n / 4; ++i) in.part_indices.push_back(i * 4);
+    in.copy_text.assign(size_t(icfg.clip_dim), 1.f / std::sqrt(float(icfg.clip_dim)));
+    in.edit_text = in.copy_text;
+    in.edit_text[0] = -in.edit_text[0];
+    edit::EditOptions eo;
+    edit_steps = std::clamp(o.steps, 2, kSteps);
+    eo.steps = edit_steps;
+    eo.upsample_steps = edit_steps;
+    eo.t_r = std::max(1, int(std::lround(double(kTr) * edit_steps / kSteps)));
+    diffusion::SeededNoise noise(0);
+    ProgressBar bar(!o.json);
+    double t0 = now_s();
+    edit::EditResult r = edit::run_edit({&inpaint, &up}, in, eo, noise, bar.callback());
+    edit_measured_s = now_s() - t0;
+    edit_base_call_s = (r.seconds_copy + r.seconds_edit) / double(r.base_calls);
+    edit_up_call_s = r.seconds_upsample / double(r.upsampler_calls);
+    edit_s = edit_steps == kSteps && eo.t_r == kTr
+                 ? edit_measured_s
+                 : edit_base_call_s * double(full_base_calls) + edit_up_call_s * double(full_up_calls);
+    if (!o.json) {
+      std::printf("edit (full size, %d steps, t_r %d: %lld Inpaint-E CFG calls + %lld upsampler calls)%s: %.1f s = %.1f min\n",
+                  kSteps, kTr, (long long)full_base_calls, (long long)full_up_calls,
+                  edit_steps == kSteps ? "" : " extrapolated from a shorter run", edit_s, edit_s / 60);
+      std::printf("  measured %d steps per stage in %.1f s: %.3f s per Inpaint-E call, %.3f s per upsampler call\n",
+                  edit_steps, edit_measured_s, edit_base_call_s, edit_up_call_s);
+      std::printf("  fp32 floor (this run's sgemm x %.1f TFLOP): %.1f s -> %.2fx the floor\n", floor_flop / 1e12,
+                  floor_flop / (sgemm * 1e9), edit_s / (floor_flop / (sgemm * 1e9)));
+      std::printf("  official flow (copy + edit runs, both upsampled) ~3960 s: %.2fx faster; its edit run alone ~1990 s: %.2fx\n",
+                  3960 / edit_s, 1990 / edit_s);
+    }
+  }
   const double rss = peak_rss_mib();
   if (o.json) {
     nlohmann::ordered_json j;
@@ -160,6 +207,16 @@ int run_bench(const BenchOptions& o) {
       j["upsampler_forward_gflop"] = f_up / 1e9;
       j["upsampler_forward_gflops"] = f_up / t_up / 1e9;
     }
+    if (o.edit) {
+      j["edit_s"] = edit_s;
+      j["edit_steps_measured"] = edit_steps;
+      j["edit_measured_s"] = edit_measured_s;
+      j["edit_base_call_s"] = edit_base_call_s;
+      j["edit_upsampler_call_s"] = edit_up_call_s;
+      j["fp32_floor_s"] = floor_flop / (sgemm * 1e9);
+      j["edit_vs_floor"] = edit_s / (floor_flop / (sgemm * 1e9));
+      j["speedup_vs_official_flow"] = 3960 / edit_s;
+    }
     j["peak_rss_mib"] = rss;
     std::printf("%s\n", j.dump().c_str());
   } else {
@@ -174,8 +231,8 @@ void register_bench(CLI::App& app, Context& ctx) {
   auto o = std::make_shared<BenchOptions>();
   auto* sub = app.add_subcommand("bench", "Benchmark the models at full size (random weights in memory)");
   sub->add_flag("--json", o->json, "Print one JSON object");
-  sub->add_flag("--edit", o->edit, "Also time one edit run (not built yet)");
-  sub->add_option("--steps", o->steps, "Heun steps of the --edit run (not built yet)");
+  sub->add_flag("--edit", o->edit, "Also time a full-size edit (copy pass, edit pass from tau = 44, upsampler)");
+  sub->add_option("--steps", o->steps, "With --edit: steps run per stage; fewer than 64 are extrapolated")->capture_default_str();
   sub->add_option("--repeats", o->repeats, "Timed runs per forward; the best is reported")->check(CLI::PositiveNumber);
   sub->add_flag("--no-upsampler", o->skip_upsampler, "Skip the upsampler forward");
   add_common_flags(sub, ctx);
