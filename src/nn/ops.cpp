@@ -96,11 +96,36 @@ void LayerNorm::forward(const float* x, int rows, float* y, int ldx, int ldy) co
   }
 }
 
+namespace {
+// Applies f to x[0..n) in chunks of 16 copied into an aligned fixed-size
+// array, the tail zero-padded. Every element goes through the same packet
+// code whatever the buffer's address: Eigen's dynamic maps peel unaligned
+// heads with scalar code (another rounding), which would make results depend
+// on where malloc put a buffer, and runs not bit-reproducible.
+using Chunk = Eigen::Array<float, 16, 1>;
+template <class F>
+void for_chunks(float* x, size_t n, F&& f) {
+  Chunk buf;
+  size_t i = 0;
+  for (; i + 16 <= n; i += 16) {
+    std::memcpy(buf.data(), x + i, sizeof(Chunk));
+    f(buf);
+    std::memcpy(x + i, buf.data(), sizeof(Chunk));
+  }
+  if (i < n) {
+    const size_t r = n - i;
+    buf.setZero();
+    std::memcpy(buf.data(), x + i, r * sizeof(float));
+    f(buf);
+    std::memcpy(x + i, buf.data(), r * sizeof(float));
+  }
+}
+}  // namespace
+
 void gelu_erf(float* x, size_t n) {
   // Eigen's vectorised erf (a rational fit, a couple of ulp): scalar std::erf
   // cost ~8 % of an Inpaint-E forward.
-  Eigen::Map<Eigen::ArrayXf> a(x, Eigen::Index(n));
-  a = 0.5f * a * (1.f + (a * float(M_SQRT1_2)).erf());
+  for_chunks(x, n, [](Chunk& a) { a = 0.5f * a * (1.f + (a * float(M_SQRT1_2)).erf()); });
 }
 
 void quick_gelu(float* x, size_t n) {
@@ -136,10 +161,20 @@ void softmax_rows(float* x, int rows, int cols) {
   // Vectorised (Eigen's packet exp): the attention scores' softmax is
   // T^2 * heads exps per layer, a fifth of a forward with scalar expf.
   for (int r = 0; r < rows; ++r) {
-    Eigen::Map<Eigen::ArrayXf> a(x + size_t(r) * cols, cols);
-    const float m = a.maxCoeff();
-    a = (a - m).exp();  // exp(-inf) = 0: masked keys drop out
-    a *= 1.f / a.sum();
+    float* xr = x + size_t(r) * cols;
+    float m = -INFINITY;
+    for (int j = 0; j < cols; ++j) m = std::max(m, xr[j]);
+    for_chunks(xr, size_t(cols), [m](Chunk& a) { a = (a - m).exp(); });  // exp(-inf) = 0: masked keys drop out
+    // A fixed summation order (16 lanes, then the lanes in order): bit-reproducible.
+    float lane[16] = {0};
+    int j = 0;
+    for (; j + 16 <= cols; j += 16)
+      for (int k = 0; k < 16; ++k) lane[k] += xr[j + k];
+    for (int k = 0; j < cols; ++j, ++k) lane[k] += xr[j];
+    float s = 0.f;
+    for (float v : lane) s += v;
+    const float inv = 1.f / s;
+    for (j = 0; j < cols; ++j) xr[j] *= inv;
   }
 }
 

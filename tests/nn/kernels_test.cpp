@@ -136,3 +136,30 @@ TEST(Attention, KeyLogWeightEqualsDuplicatedKeys) {
   BPC_EXPECT_CLOSE("collapsed keys", out.data() + 16, out_big.data() + size_t(m) * 16,
                    size_t(base - 1) * 16, 1e-5);
 }
+
+// Bit-reproducibility: the vectorised kernels give the same bits wherever the
+// buffer starts (Eigen's dynamic maps would peel unaligned heads with scalar code).
+TEST(Kernels, ResultsDoNotDependOnBufferAlignment) {
+  auto base = randv(1000, 21, 3.f);
+  std::vector<float> ref_gelu, ref_soft;
+  for (int off = 0; off < 8; ++off) {
+    std::vector<float> buf(1000 + 8);
+    std::copy(base.begin(), base.end(), buf.begin() + off);
+    std::vector<float> g(buf.begin() + off, buf.begin() + off + 1000);
+    gelu_erf(buf.data() + off, 1000);
+    std::vector<float> gv(buf.begin() + off, buf.begin() + off + 1000);
+    std::copy(base.begin(), base.end(), buf.begin() + off);
+    softmax_rows(buf.data() + off, 4, 250);
+    std::vector<float> sv(buf.begin() + off, buf.begin() + off + 1000);
+    if (off == 0) {
+      ref_gelu = gv;
+      ref_soft = sv;
+    } else {
+      EXPECT_EQ(gv, ref_gelu) << "offset " << off;
+      EXPECT_EQ(sv, ref_soft) << "offset " << off;
+    }
+  }
+  double s = 0;
+  for (int j = 0; j < 250; ++j) s += ref_soft[size_t(j)];
+  EXPECT_NEAR(s, 1.0, 1e-6);
+}
