@@ -12,8 +12,6 @@ namespace bpc::cli {
     sub->callback([&ctx] { ctx.run = not_built(name, issue); });          \
   }
 
-BPC_STUB(register_metrics, "metrics", "GD, l-GD, CD, FPD, CLIP-sim, CLIP-dir of an edit", "the metrics issue")
 BPC_STUB(register_eval, "eval", "Batch evaluation over ShapeTalk splits", "the metrics issue")
-BPC_STUB(register_render, "render", "Render a point cloud to PNG", "the metrics issue")
 
 }  // namespace bpc::cli

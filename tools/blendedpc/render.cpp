@@ -1,0 +1,75 @@
+// blendedpc render --in FILE [--in FILE ...] --out FILE.png [--size N] [--frame shapetalk|pointe]
+//                  [--radius R] [--supersample S] [--no-shading] [--fit R] [--columns C]
+// Renders point clouds with BlendedPC's camera (render/render.hpp) to one PNG;
+// several inputs are laid side by side (e.g. input | output).
+#include <cstdio>
+#include <memory>
+
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/io/frames.hpp"
+#include "blendedpc/io/read.hpp"
+#include "blendedpc/render/png.hpp"
+#include "blendedpc/render/render.hpp"
+#include "cli.hpp"
+
+namespace bpc::cli {
+
+namespace {
+
+struct RenderCliOptions {
+  std::vector<std::string> in;
+  std::string out;
+  int size = 740;
+  std::string frame = "shapetalk";
+  float radius = 0.015f;
+  int supersample = 2;
+  bool no_shading = false;
+  float fit = 0.f;
+  int columns = 0;
+};
+
+int run_render(const RenderCliOptions& o) {
+  if (o.frame != "shapetalk" && o.frame != "pointe")
+    throw InputError("--frame '" + o.frame + "'", "expected shapetalk (Y up: ShapeTalk, ShapeNet, most meshes) or pointe (Z up)");
+  std::filesystem::path out = o.out;
+  if (out.extension() != ".png") throw InputError("--out " + out.string(), "expected a .png file");
+  render::RenderOptions ro;
+  ro.width = ro.height = o.size;
+  ro.radius = o.radius;
+  ro.supersample = o.supersample;
+  ro.shading = !o.no_shading;
+  ro.fit_radius = o.fit;
+  std::vector<render::Image> images;
+  for (const auto& path : o.in) {
+    io::PointCloud cloud = io::read_point_cloud(path);
+    if (o.frame == "shapetalk") cloud.coords = io::shapetalk_to_pointe(cloud.coords);
+    images.push_back(render::render_point_cloud(cloud, ro));
+  }
+  render::Image image = images.size() == 1 ? images[0] : render::tile_images(images, o.columns);
+  render::write_png(out, image);
+  std::printf("wrote: %s (%dx%d, %zu cloud%s)\n", out.string().c_str(), image.width, image.height, images.size(),
+              images.size() == 1 ? "" : "s");
+  return 0;
+}
+
+}  // namespace
+
+void register_render(CLI::App& app, Context& ctx) {
+  auto o = std::make_shared<RenderCliOptions>();
+  auto* sub = app.add_subcommand("render", "Render point clouds to PNG (BlendedPC's camera, white background)");
+  sub->add_option("--in", o->in, "Point cloud or mesh (.ply .pcd .xyz .txt .pts .npy .npz .obj); repeat to tile")
+      ->required();
+  sub->add_option("--out", o->out, "Output PNG")->required();
+  sub->add_option("--size", o->size, "Image width and height of each view in pixels")->capture_default_str();
+  sub->add_option("--frame", o->frame, "Axes of the input: shapetalk (Y up) or pointe (Z up)")->capture_default_str();
+  sub->add_option("--radius", o->radius, "Point sphere radius in world units")->capture_default_str();
+  sub->add_option("--supersample", o->supersample, "Anti-aliasing factor (1 = off)")->capture_default_str();
+  sub->add_flag("--no-shading", o->no_shading, "Flat colours instead of shaded spheres");
+  sub->add_option("--fit", o->fit, "Centre and scale each cloud to this radius first (0 = as is; ShapeTalk ~0.4)")
+      ->capture_default_str();
+  sub->add_option("--columns", o->columns, "Views per row when tiling several inputs (0 = one row)");
+  add_common_flags(sub, ctx);
+  sub->callback([&ctx, o] { ctx.run = [o] { return run_render(*o); }; });
+}
+
+}  // namespace bpc::cli
