@@ -1,0 +1,262 @@
+// ShapeTalk PointNet shape classifier (changeit3d PointcloudClassifier with
+// describe_pc_clf defaults): loader, eval forward with the FPD hooks, tiny weights.
+// No FMA contraction: upstream (numpy / torch CPU) rounds every product.
+#pragma GCC optimize("fp-contract=off")
+#include "blendedpc/metrics/shape_classifier.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/nn/ops.hpp"
+
+namespace bpc::metrics {
+
+namespace {
+
+using weights::SafeTensorsFile;
+using weights::Shape;
+
+constexpr double kBnEps = 1e-5;  // torch.nn.BatchNorm1d default
+// PointNet(init_feat_dim=3, conv_dims=[64, 64, 128, 128, 1024]) (model_descriptions.py)
+constexpr int kConvDims[6] = {3, 64, 64, 128, 128, 1024};
+constexpr int kConvIndex[5] = {0, 3, 6, 9, 12};  // Sequential slots: conv, bn, relu per layer
+constexpr int kFc1 = 512, kFc2 = 256;
+
+BatchNormEval load_bn(const SafeTensorsFile& f, const std::string& p, int c) {
+  auto gamma = f.floats(p + ".weight", {c});
+  auto beta = f.floats(p + ".bias", {c});
+  auto mean = f.floats(p + ".running_mean", {c});
+  auto var = f.floats(p + ".running_var", {c});
+  if (f.has(p + ".num_batches_tracked")) {
+    size_t size = 0;
+    f.bytes(p + ".num_batches_tracked", &size);  // training counter: not used in eval
+  }
+  BatchNormEval bn;
+  bn.scale.resize(c);
+  bn.shift.resize(c);
+  for (int i = 0; i < c; ++i) {
+    if (!(var.data[i] >= 0))
+      throw InputError(f.path().string(), "tensor " + p + ".running_var: negative or NaN variance at " + std::to_string(i));
+    double s = double(gamma.data[i]) / std::sqrt(double(var.data[i]) + kBnEps);
+    bn.scale[i] = static_cast<float>(s);
+    bn.shift[i] = static_cast<float>(double(beta.data[i]) - double(mean.data[i]) * s);
+  }
+  return bn;
+}
+
+RowMatrixF load_matrix(const SafeTensorsFile& f, const std::string& name, const Shape& shape, int rows, int cols) {
+  auto t = f.floats(name, shape);
+  return Eigen::Map<const RowMatrixF>(t.data, rows, cols);
+}
+
+// y (N, out) = x (N, in) W^T
+void linear_rows(const RowMatrixF& x, const RowMatrixF& w, RowMatrixF& y) {
+  y.resize(x.rows(), w.rows());
+  nn::gemm(false, true, static_cast<int>(x.rows()), static_cast<int>(w.rows()), static_cast<int>(w.cols()), 1.0f,
+           x.data(), static_cast<int>(x.cols()), w.data(), static_cast<int>(w.cols()), 0.0f, y.data(),
+           static_cast<int>(y.cols()));
+}
+
+}  // namespace
+
+const std::vector<std::string>& shapetalk_classes() {
+  static const std::vector<std::string> names = {
+      "airplane", "bag",    "bathtub", "bed",     "bench",    "bookshelf",  "bottle", "bowl",     "cabinet", "cap",
+      "chair",    "clock",  "display", "dresser", "faucet",   "flowerpot",  "guitar", "helmet",   "knife",   "lamp",
+      "mug",      "person", "pistol",  "plant",   "scissors", "skateboard", "sofa",   "table",    "trashbin", "vase"};
+  return names;
+}
+
+io::Coords center_in_unit_sphere(const io::Coords& pc_in) {
+  if (pc_in.rows() < 1) throw InputError("center_in_unit_sphere", "empty cloud");
+  io::Coords pc = pc_in;
+  for (int axis = 0; axis < 3; ++axis) {
+    float r_max = pc.col(axis).maxCoeff(), r_min = pc.col(axis).minCoeff();
+    // (r_max + r_min) / 2.0: float32 sum, exact halving; the in-place subtract is float32.
+    float gap = static_cast<float>(double(r_max + r_min) / 2.0);
+    pc.col(axis).array() -= gap;
+  }
+  float largest = 0;
+  for (Eigen::Index i = 0; i < pc.rows(); ++i) {
+    float x = pc(i, 0), y = pc(i, 1), z = pc(i, 2);
+    float xx = x * x, yy = y * y, zz = z * z;  // pc ** 2, then a 3-term sum
+    largest = std::max(largest, std::sqrt((xx + yy) + zz));
+  }
+  if (!(largest > 0)) throw InputError("center_in_unit_sphere", "all points coincide (no extent to scale)");
+  pc.array() /= largest;
+  return pc;
+}
+
+int ShapeClassifierConfig::class_index(const std::string& name) const {
+  for (size_t i = 0; i < class_names.size(); ++i)
+    if (class_names[i] == name) return static_cast<int>(i);
+  return -1;
+}
+
+ShapeClassifier ShapeClassifier::load(const std::filesystem::path& path, const ShapeClassifierLoadOptions& options) {
+  auto f = SafeTensorsFile::open(path);
+  return from_file(*f, options);
+}
+
+ShapeClassifier ShapeClassifier::from_file(const SafeTensorsFile& f, const ShapeClassifierLoadOptions& options) {
+  const std::string subject = f.path().string();
+  const std::string kind = f.kind();
+  if (options.require_kind && kind != kPointNetClsKind)
+    throw InputError(subject, "model kind is '" + (kind.empty() ? std::string("(none)") : kind) + "', expected '" +
+                                  kPointNetClsKind + "' (the ShapeTalk PointNet shape classifier)");
+  ShapeClassifierConfig cfg;
+  const std::string head = "decoder.7.weight";
+  if (!f.has(head)) throw InputError(subject, "missing tensor " + head);
+  const auto& hi = f.info(head);
+  if (hi.shape.size() != 2 || hi.shape[1] != kFc2 || hi.shape[0] < 1)
+    throw InputError(subject, "tensor " + head + ": shape " + weights::shape_str(hi.shape) + ", expected [n_classes, 256]");
+  cfg.n_classes = static_cast<int>(hi.shape[0]);
+  const auto& jc = f.config();
+  if (jc.contains("n_classes") && jc["n_classes"].get<int>() != cfg.n_classes)
+    throw InputError(subject, "config n_classes = " + std::to_string(jc["n_classes"].get<int>()) + " but tensor " +
+                                  head + " has " + std::to_string(cfg.n_classes) + " rows");
+  if (jc.contains("class_names")) {
+    cfg.class_names = jc["class_names"].get<std::vector<std::string>>();
+    if (static_cast<int>(cfg.class_names.size()) != cfg.n_classes)
+      throw InputError(subject, "config class_names lists " + std::to_string(cfg.class_names.size()) +
+                                    " classes but the classifier has " + std::to_string(cfg.n_classes));
+  } else if (options.require_kind) {
+    throw InputError(subject, "config has no class_names (the class-name -> index map)");
+  }
+
+  auto w = std::make_shared<ShapeClassifierWeights>();
+  for (int l = 0; l < 5; ++l) {
+    const int in = kConvDims[l], out = kConvDims[l + 1];
+    const std::string conv = "encoder.pre_pooling_feature." + std::to_string(kConvIndex[l]);
+    const std::string bn = "encoder.pre_pooling_feature." + std::to_string(kConvIndex[l] + 1);
+    w->conv_weight[l] = load_matrix(f, conv + ".weight", {out, in, 1}, out, in);
+    auto b = f.floats(conv + ".bias", {out});
+    w->conv_bias[l] = Eigen::Map<const Eigen::VectorXf>(b.data, out);
+    w->conv_bn[l] = load_bn(f, bn, out);
+  }
+  w->fc1 = load_matrix(f, "decoder.0.weight", {kFc1, 1024}, kFc1, 1024);
+  w->bn1 = load_bn(f, "decoder.1", kFc1);
+  w->fc2 = load_matrix(f, "decoder.3.weight", {kFc2, kFc1}, kFc2, kFc1);
+  w->bn2 = load_bn(f, "decoder.4", kFc2);
+  w->fc3 = load_matrix(f, head, {cfg.n_classes, kFc2}, cfg.n_classes, kFc2);
+  auto b7 = f.floats("decoder.7.bias", {cfg.n_classes});
+  w->fc3_bias = Eigen::Map<const Eigen::VectorXf>(b7.data, cfg.n_classes);
+  f.require_all_used();
+
+  ShapeClassifier c;
+  c.config_ = std::move(cfg);
+  c.w_ = std::move(w);
+  return c;
+}
+
+ShapeClassifierOutput ShapeClassifier::forward(const io::Coords& points) const {
+  const auto& w = *w_;
+  if (points.rows() < 1) throw InputError("shape classifier input", "no points (need at least 1)");
+  RowMatrixF x = points, y;
+  for (int l = 0; l < 5; ++l) {
+    linear_rows(x, w.conv_weight[l], y);
+    const auto& bn = w.conv_bn[l];
+    const Eigen::VectorXf& bias = w.conv_bias[l];
+    for (Eigen::Index i = 0; i < y.rows(); ++i) {
+      float* r = y.row(i).data();
+      for (Eigen::Index c = 0; c < y.cols(); ++c) r[c] = std::max((r[c] + bias[c]) * bn.scale[c] + bn.shift[c], 0.0f);
+    }
+    std::swap(x, y);
+  }
+  ShapeClassifierOutput out;
+  out.feat_maxpool = x.colwise().maxCoeff().transpose();
+  out.feat_fc1 = w.fc1 * out.feat_maxpool;
+  Eigen::VectorXf h = (out.feat_fc1.array() * w.bn1.scale.array() + w.bn1.shift.array()).cwiseMax(0.0f);
+  out.feat_fc2 = w.fc2 * h;
+  h = (out.feat_fc2.array() * w.bn2.scale.array() + w.bn2.shift.array()).cwiseMax(0.0f);
+  out.logits = w.fc3 * h + w.fc3_bias;
+  out.probs = out.logits;
+  nn::softmax_rows(out.probs.data(), 1, static_cast<int>(out.probs.size()));
+  return out;
+}
+
+ShapeClassifierOutput ShapeClassifier::classify(const io::Coords& shapetalk_points) const {
+  return forward(center_in_unit_sphere(shapetalk_points));
+}
+
+std::filesystem::path shape_classifier_path(const std::filesystem::path& models_dir) {
+  return models_dir / kShapeClassifierFile;
+}
+
+// ---------------------------------------------------------------------------
+
+namespace {
+
+// splitmix64: small, deterministic across platforms.
+struct SplitMix {
+  uint64_t s;
+  uint64_t next() {
+    uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  float uniform(float lo, float hi) { return lo + (hi - lo) * static_cast<float>((next() >> 40) * (1.0 / 16777216.0)); }
+};
+
+}  // namespace
+
+weights::SafeTensorsWriter tiny_pointnet_cls_weights(uint64_t seed, const std::vector<std::string>& class_names,
+                                                     weights::DType dtype) {
+  if (dtype != weights::DType::F32 && dtype != weights::DType::F16)
+    throw InputError("tiny_pointnet_cls_weights", "dtype must be F32 or F16");
+  if (class_names.empty()) throw InputError("tiny_pointnet_cls_weights", "need at least one class");
+  const int n_classes = static_cast<int>(class_names.size());
+  SplitMix rng{seed * 0x2545F4914F6CDD1Dull + 0x7654321ull};
+  weights::SafeTensorsWriter wr;
+  auto put = [&](const std::string& name, const Shape& shape, const std::vector<float>& v) {
+    if (dtype == weights::DType::F32) {
+      wr.add_f32(name, shape, v.data());
+    } else {
+      std::vector<uint16_t> h(v.size());
+      for (size_t i = 0; i < v.size(); ++i) h[i] = weights::f32_to_f16(v[i]);
+      wr.add(name, weights::DType::F16, shape, h.data());
+    }
+  };
+  // He-uniform weights keep per-shape differences alive through the layers.
+  auto matrix = [&](const std::string& name, const Shape& shape, int in) {
+    float bound = std::sqrt(6.0f / static_cast<float>(in));
+    std::vector<float> v(static_cast<size_t>(weights::shape_numel(shape)));
+    for (auto& x : v) x = rng.uniform(-bound, bound);
+    put(name, shape, v);
+  };
+  auto vec = [&](const std::string& name, int c, float lo, float hi) {
+    std::vector<float> v(c);
+    for (auto& x : v) x = rng.uniform(lo, hi);
+    put(name, {c}, v);
+  };
+  auto bn = [&](const std::string& p, int c) {
+    vec(p + ".weight", c, 0.5f, 1.5f);
+    vec(p + ".bias", c, -0.1f, 0.1f);
+    vec(p + ".running_mean", c, -0.1f, 0.1f);
+    vec(p + ".running_var", c, 0.5f, 1.5f);
+    int64_t tracked = 0;
+    wr.add_i64(p + ".num_batches_tracked", {1}, &tracked);
+  };
+  for (int l = 0; l < 5; ++l) {
+    const int in = kConvDims[l], out = kConvDims[l + 1];
+    const std::string conv = "encoder.pre_pooling_feature." + std::to_string(kConvIndex[l]);
+    matrix(conv + ".weight", {out, in, 1}, in);
+    vec(conv + ".bias", out, -0.01f, 0.01f);
+    bn("encoder.pre_pooling_feature." + std::to_string(kConvIndex[l] + 1), out);
+  }
+  matrix("decoder.0.weight", {kFc1, 1024}, 1024);
+  bn("decoder.1", kFc1);
+  matrix("decoder.3.weight", {kFc2, kFc1}, kFc1);
+  bn("decoder.4", kFc2);
+  matrix("decoder.7.weight", {n_classes, kFc2}, kFc2);
+  vec("decoder.7.bias", n_classes, -0.01f, 0.01f);
+  nlohmann::json cfg;
+  cfg["n_classes"] = n_classes;
+  cfg["class_names"] = class_names;
+  wr.set_model(kPointNetClsKind, cfg);
+  return wr;
+}
+
+}  // namespace bpc::metrics
