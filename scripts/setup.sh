@@ -7,7 +7,7 @@ pkgs=(
   build-essential cmake pkg-config
   libeigen3-dev libflann-dev libcli11-dev nlohmann-json3-dev libgtest-dev
   zlib1g-dev libpng-dev libopenblas-dev
-  python3-torch python3-numpy
+  python3-torch python3-numpy python3-onnx
 )
 # Optional extras for the Slurm test (issue: batch evaluation) are added by
 # that test's own setup step.

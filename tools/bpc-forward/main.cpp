@@ -1,0 +1,267 @@
+// bpc-forward KIND MODEL.safetensors INPUTS.safetensors OUT.safetensors
+//
+// Loads MODEL with the project's loader for KIND, runs one forward on the named
+// input tensors and writes the outputs (a test tool for tests/convert, which
+// compares them with the same network run in PyTorch).
+//
+//   inpaint-e     x [B,6,N], t [B], embeddings [B,D], guidance [B,6,N]
+//                 -> out (cached guidance), out_uncached, out_plain (if backbone.resblocks kept) [B,12,N];
+//                 an input "guided_only" (any tensor) computes only `out`
+//   pointe-base   x, t, embeddings -> out [B,12,N]   (plain Point-E base40M-textvec)
+//   upsampler     x [B,6,N], t [B], low_res [B,6,M] -> out [B,12,N]
+//   clip-text     tokens [B,ctx] -> encode [B,E]; with prompts (U8, a JSON list of strings) and
+//   (or clip)     merges in the file: prompt_tokens [P,ctx] I32 and prompt_encode [P,E]
+//   clip-vision   pixels [B,3,R,R] -> image_features [B,E]  (also for a "clip" file given pixels)
+//   pointnet-seg  points [N,3] -> logits, log_probs [N,k], trans [3,3], labels [N] I32
+//   pointnet-cls  points [B,3,N] -> logits, probs [B,C], fc1 [B,512], fc2 [B,256], maxpool [B,1024]
+//
+// Exit status: 0 done, 1 runtime error, 2 bad input (or unknown KIND).
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/metrics/clip_vision.hpp"
+#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/inpaint_e.hpp"
+#include "blendedpc/model/upsampler.hpp"
+#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/text/tokenizer.hpp"
+#include "blendedpc/weights/safetensors.hpp"
+
+namespace {
+
+using bpc::weights::SafeTensorsFile;
+using bpc::weights::SafeTensorsWriter;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+std::vector<float> floats(const SafeTensorsFile& f, const std::string& name, bpc::weights::Shape* shape) {
+  auto v = f.floats(name);
+  if (shape) *shape = v.shape;
+  return std::vector<float>(v.data, v.data + v.numel());
+}
+
+std::vector<int> ints(const SafeTensorsFile& f, const std::string& name) {
+  auto v = f.ints(name);
+  return std::vector<int>(v.begin(), v.end());
+}
+
+// Plain Point-E base40M-textvec (kind pointe-base): the InpaintE class runs its
+// plain forward over backbone.resblocks; the model module's loader wants control
+// blocks, so the views are resolved here.
+bpc::model::InpaintE load_pointe_base(const std::string& path, int max_batch) {
+  using namespace bpc;
+  auto f = weights::SafeTensorsFile::open(path);
+  if (f->kind() != "pointe-base")
+    throw InputError(path, "metadata kind is '" + f->kind() + "', expected 'pointe-base'");
+  const auto& c = f->config();
+  model::InpaintEConfig cfg;
+  cfg.width = int(f->info("ln_pre.weight").shape.at(0));
+  cfg.layers = nn::count_blocks(*f, "backbone.resblocks");
+  cfg.heads = c.value("heads", cfg.width / 64);
+  cfg.n_points = c.value("n_points", 1024);
+  cfg.clip_dim = int(f->info("clip_embed.weight").shape.at(1));
+  cfg.in_channels = int(f->info("input_proj.weight").shape.at(1));
+  cfg.out_channels = int(f->info("output_proj.weight").shape.at(0));
+  cfg.plain_blocks = true;
+  const int w = cfg.width;
+  model::InpaintEWeights iw;
+  iw.trunk.time_embed_c_fc = nn::Linear::load(*f, "time_embed.c_fc", w, 4 * w);
+  iw.trunk.time_embed_c_proj = nn::Linear::load(*f, "time_embed.c_proj", 4 * w, w);
+  iw.trunk.ln_pre = nn::LayerNorm::load(*f, "ln_pre", w);
+  nn::BlockConfig bc{w, cfg.heads, 4 * w, nn::QkvLayout::PerHeadFused, nn::Activation::GeluErf, false};
+  for (int i = 0; i < cfg.layers; ++i)
+    iw.plain.push_back(nn::BlockWeights::load(*f, "backbone.resblocks." + std::to_string(i), bc,
+                                              nn::BlockNames::point_e()));
+  iw.trunk.ln_post = nn::LayerNorm::load(*f, "ln_post", w);
+  iw.trunk.input_proj = nn::Linear::load(*f, "input_proj", cfg.in_channels, w);
+  iw.trunk.output_proj = nn::Linear::load(*f, "output_proj", w, cfg.out_channels);
+  iw.clip_embed = nn::Linear::load(*f, "clip_embed", cfg.clip_dim, w);
+  f->require_all_used();
+  return model::InpaintE(cfg, std::move(iw), f, max_batch);
+}
+
+int run(const std::string& kind, const std::string& model_path, const std::string& in_path,
+        const std::string& out_path) {
+  using namespace bpc;
+  auto in = SafeTensorsFile::open(in_path);
+  SafeTensorsWriter out;
+  auto t0 = Clock::now();
+  double load_s = 0;
+
+  if (kind == "inpaint-e" || kind == "pointe-base") {
+    weights::Shape xs;
+    auto x = floats(*in, "x", &xs);
+    auto t = ints(*in, "t");
+    auto emb = floats(*in, "embeddings", nullptr);
+    const int batch = int(t.size());
+    model::LoadOptions opt;
+    opt.max_batch = batch;
+    auto m = kind == "inpaint-e" ? model::InpaintE::load(model_path, opt) : load_pointe_base(model_path, batch);
+    load_s = seconds_since(t0);
+    const auto& c = m.config();
+    std::vector<float> y(size_t(batch) * c.out_channels * c.n_points);
+    const weights::Shape ys{batch, c.out_channels, c.n_points};
+    t0 = Clock::now();
+    // An input tensor "guided_only" limits inpaint-e to the cached guided forward (full-size test).
+    const bool guided_only = in->has("guided_only");
+    if (kind == "inpaint-e") {
+      auto g = floats(*in, "guidance", nullptr);
+      m.forward(x, t, emb, g, y, c.out_channels);
+      out.add_f32("out", ys, y.data());
+      if (!guided_only) {
+        m.forward_uncached(x, t, emb, g, y, c.out_channels);
+        out.add_f32("out_uncached", ys, y.data());
+      }
+    }
+    if (c.plain_blocks && !guided_only) {
+      m.forward_plain(x, t, emb, y, c.out_channels);
+      out.add_f32(kind == "inpaint-e" ? "out_plain" : "out", ys, y.data());
+    }
+  } else if (kind == "upsampler") {
+    auto x = floats(*in, "x", nullptr);
+    auto t = ints(*in, "t");
+    auto low = floats(*in, "low_res", nullptr);
+    model::LoadOptions opt;
+    opt.max_batch = int(t.size());
+    auto m = model::Upsampler::load(model_path, opt);
+    load_s = seconds_since(t0);
+    const auto& c = m.config();
+    std::vector<float> y(t.size() * c.out_channels * c.n_points);
+    t0 = Clock::now();
+    m.forward(x, t, low, y, c.out_channels);
+    out.add_f32("out", {int64_t(t.size()), c.out_channels, c.n_points}, y.data());
+  } else if (kind == "clip-text" || kind == "clip" || kind == "clip-vision") {
+    auto f = SafeTensorsFile::open(model_path);
+    if (f->kind() != kind)
+      throw InputError(model_path, "metadata kind is '" + f->kind() + "', expected '" + kind + "'");
+    std::unique_ptr<text::ClipTextEncoder> enc;
+    std::unique_ptr<metrics::ClipVisionEncoder> vis;
+    if (kind != "clip-vision") enc = std::make_unique<text::ClipTextEncoder>(f);
+    if (kind != "clip-text" && in->has("pixels")) vis = std::make_unique<metrics::ClipVisionEncoder>(f);
+    load_s = seconds_since(t0);
+    t0 = Clock::now();
+    if (enc) {
+      const auto& c = enc->config();
+      auto encode_rows = [&](const std::vector<int>& tok, int rows, const char* name) {
+        std::vector<float> e(size_t(rows) * c.embed_dim);
+        for (int r = 0; r < rows; ++r) {
+          std::vector<int32_t> row(tok.begin() + size_t(r) * c.context, tok.begin() + size_t(r + 1) * c.context);
+          auto v = enc->encode(row);
+          std::copy(v.begin(), v.end(), e.begin() + size_t(r) * c.embed_dim);
+        }
+        out.add_f32(name, {rows, c.embed_dim}, e.data());
+      };
+      auto tok = ints(*in, "tokens");
+      encode_rows(tok, int(tok.size() / c.context), "encode");
+      if (in->has("prompts")) {
+        size_t n = 0;
+        const uint8_t* b = in->bytes("prompts", &n);
+        auto prompts = nlohmann::json::parse(std::string(reinterpret_cast<const char*>(b), n));
+        std::string merges = enc->embedded_merges();
+        if (merges.empty()) throw InputError(model_path, "no embedded bpe_merges");
+        auto tk = text::Tokenizer::from_merges_text(merges, -1, model_path + ": bpe_merges");
+        std::vector<int> all;
+        for (auto& p : prompts) {
+          auto row = tk.tokenize(p.get<std::string>(), c.context);
+          all.insert(all.end(), row.begin(), row.end());
+        }
+        const int rows = int(prompts.size());
+        std::vector<int32_t> all32(all.begin(), all.end());
+        out.add("prompt_tokens", weights::DType::I32, {rows, c.context}, all32.data());
+        encode_rows(all, rows, "prompt_encode");
+      }
+    }
+    if (vis) {
+      const auto& c = vis->config();
+      weights::Shape ps;
+      auto px = floats(*in, "pixels", &ps);
+      const int64_t per = int64_t(3) * c.resolution * c.resolution;
+      if (ps.size() != 4 || ps[1] != 3 || ps[2] != c.resolution || ps[3] != c.resolution)
+        throw InputError(in_path, "pixels must be [B, 3, " + std::to_string(c.resolution) + ", " +
+                                      std::to_string(c.resolution) + "]");
+      std::vector<float> feats;
+      for (int64_t b = 0; b < ps[0]; ++b) {
+        std::vector<float> img(px.begin() + b * per, px.begin() + (b + 1) * per);
+        auto e = vis->encode(img);
+        feats.insert(feats.end(), e.begin(), e.end());
+      }
+      out.add_f32("image_features", {ps[0], c.embed_dim}, feats.data());
+    }
+  } else if (kind == "pointnet-seg") {
+    auto net = segment::PointNetSeg::load(model_path);
+    load_s = seconds_since(t0);
+    weights::Shape ps;
+    auto p = floats(*in, "points", &ps);
+    if (ps.size() != 2 || ps[1] != 3) throw InputError(in_path, "points must be [N, 3]");
+    segment::Points pts(ps[0], 3);
+    std::copy(p.begin(), p.end(), pts.data());
+    t0 = Clock::now();
+    auto r = net.forward(pts);
+    const int64_t n = ps[0], k = net.k();
+    out.add_f32("logits", {n, k}, r.logits.data());
+    out.add_f32("log_probs", {n, k}, r.log_probs.data());
+    Eigen::Matrix<float, 3, 3, Eigen::RowMajor> tr = r.trans;
+    out.add_f32("trans", {3, 3}, tr.data());
+    std::vector<int32_t> labels(r.labels.begin(), r.labels.end());
+    out.add("labels", weights::DType::I32, {n}, labels.data());
+  } else if (kind == "pointnet-cls") {
+    auto clf = metrics::ShapeClassifier::load(model_path);
+    load_s = seconds_since(t0);
+    weights::Shape ps;
+    auto p = floats(*in, "points", &ps);
+    if (ps.size() != 3 || ps[1] != 3) throw InputError(in_path, "points must be [B, 3, N]");
+    const int64_t batch = ps[0], n = ps[2], c = clf.n_classes();
+    std::vector<float> logits, probs, fc1, fc2, pool;
+    t0 = Clock::now();
+    for (int64_t b = 0; b < batch; ++b) {
+      io::Coords pts(n, 3);
+      for (int64_t i = 0; i < n; ++i)
+        for (int a = 0; a < 3; ++a) pts(i, a) = p[(b * 3 + a) * n + i];
+      auto r = clf.forward(pts);
+      logits.insert(logits.end(), r.logits.data(), r.logits.data() + c);
+      probs.insert(probs.end(), r.probs.data(), r.probs.data() + c);
+      fc1.insert(fc1.end(), r.feat_fc1.data(), r.feat_fc1.data() + r.feat_fc1.size());
+      fc2.insert(fc2.end(), r.feat_fc2.data(), r.feat_fc2.data() + r.feat_fc2.size());
+      pool.insert(pool.end(), r.feat_maxpool.data(), r.feat_maxpool.data() + r.feat_maxpool.size());
+    }
+    out.add_f32("logits", {batch, c}, logits.data());
+    out.add_f32("probs", {batch, c}, probs.data());
+    out.add_f32("fc1", {batch, int64_t(fc1.size() / batch)}, fc1.data());
+    out.add_f32("fc2", {batch, int64_t(fc2.size() / batch)}, fc2.data());
+    out.add_f32("maxpool", {batch, int64_t(pool.size() / batch)}, pool.data());
+  } else {
+    std::fprintf(stderr, "bpc-forward: unknown kind '%s'\n", kind.c_str());
+    return 2;
+  }
+  const double fwd_s = seconds_since(t0);
+  out.write(out_path);
+  std::fprintf(stderr, "bpc-forward %s: load %.3f s, forward %.3f s\n", kind.c_str(), load_s, fwd_s);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 5) {
+    std::fprintf(stderr, "usage: bpc-forward KIND MODEL.safetensors INPUTS.safetensors OUT.safetensors\n");
+    return 2;
+  }
+  try {
+    return run(argv[1], argv[2], argv[3], argv[4]);
+  } catch (const bpc::InputError& e) {
+    std::fprintf(stderr, "bpc-forward: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bpc-forward: %s\n", e.what());
+    return 1;
+  }
+}
