@@ -21,3 +21,22 @@ endforeach()
 if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
   bpc_tests(cli)
 endif()
+
+# Converter round trips (label convert): Python tests driving scripts/convert.py and tools/bpc-forward.
+if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/convert)
+  add_subdirectory(convert)
+endif()
+
+# eval: its CLI tests (tests/eval/eval_cli_test.cpp) run the real executable on
+# tiny weights; the Slurm test (label slurm) drives scripts/slurm/ on a
+# single-node localhost cluster and skips (exit 77) where Slurm cannot run.
+if(TARGET test_eval)
+  add_dependencies(test_eval blendedpc make-tiny-weights)
+endif()
+if(EXISTS ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh AND TARGET blendedpc AND TARGET make-tiny-weights)
+  add_test(NAME slurm.EvalArrayMergeEqualsUnshardedReport
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh
+                   $<TARGET_FILE:blendedpc> $<TARGET_FILE:make-tiny-weights>)
+  set_tests_properties(slurm.EvalArrayMergeEqualsUnshardedReport PROPERTIES
+                       LABELS "slurm" SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL ON)
+endif()
