@@ -39,6 +39,10 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+# Our own fixed work decomposition is what runs in parallel (core/threads.hpp);
+# Eigen must not split its products by thread count.
+add_compile_definitions(EIGEN_DONT_PARALLELIZE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
 
@@ -46,10 +50,10 @@ include(cmake/modules.cmake)
 
 # Library modules, in dependency order: bpc_module(name DEPS ...).
 # Each module is src/<name>/*.cpp with headers in include/blendedpc/<name>/.
-bpc_module(core    DEPS nlohmann_json::nlohmann_json Threads::Threads PkgConfig::OPENBLAS)
+bpc_module(core    DEPS nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
 bpc_module(weights DEPS bpc_core nlohmann_json::nlohmann_json)
 bpc_module(io      DEPS bpc_core Eigen3::Eigen ZLIB::ZLIB)
-bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen PkgConfig::OPENBLAS)
+bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
 bpc_module(text    DEPS bpc_nn bpc_weights ZLIB::ZLIB)
 bpc_module(model   DEPS bpc_nn bpc_weights)
 bpc_module(diffusion DEPS bpc_model bpc_weights)

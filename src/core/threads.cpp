@@ -1,5 +1,7 @@
 #include "blendedpc/core/threads.hpp"
 
+#include <omp.h>
+
 #include <thread>
 
 extern "C" void openblas_set_num_threads(int);
@@ -13,7 +15,12 @@ void set_num_threads(int n) {
   if (n <= 0) n = int(std::thread::hardware_concurrency());
   if (n <= 0) n = 1;
   g_threads = n;
-  openblas_set_num_threads(n);
+  // BLAS runs single-threaded inside our own fixed work decomposition
+  // (nn::gemm row chunks, attention (head, query block) tasks), so results do
+  // not depend on the thread count: OpenBLAS's own threading changes kernels
+  // and partitions with the count, and with them the rounding.
+  openblas_set_num_threads(1);
+  omp_set_num_threads(n);
 }
 
 int num_threads() {

@@ -1,6 +1,7 @@
 #include "blendedpc/nn/ops.hpp"
 
 #include <cblas.h>
+#include <omp.h>
 
 #include <Eigen/Core>
 #include <unsupported/Eigen/SpecialFunctions>
@@ -13,11 +14,27 @@
 
 namespace bpc::nn {
 
+// Row chunks of a product: a fixed size, so the pieces (and their rounding)
+// are the same whatever the thread count.
+constexpr int kGemmRowChunk = 256;
+
 void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc) {
   if (m == 0 || n == 0) return;
-  cblas_sgemm(CblasRowMajor, trans_a ? CblasTrans : CblasNoTrans, trans_b ? CblasTrans : CblasNoTrans,
-              m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+  const int chunks = (m + kGemmRowChunk - 1) / kGemmRowChunk;
+  auto piece = [&](int ci) {
+    const int r0 = ci * kGemmRowChunk, mr = std::min(kGemmRowChunk, m - r0);
+    // op(A) row r0: row r0 of A, or column r0 of a transposed A.
+    const float* ac = trans_a ? a + r0 : a + size_t(r0) * lda;
+    cblas_sgemm(CblasRowMajor, trans_a ? CblasTrans : CblasNoTrans, trans_b ? CblasTrans : CblasNoTrans, mr, n, k,
+                alpha, ac, lda, b, ldb, beta, c + size_t(r0) * ldc, ldc);
+  };
+  if (chunks == 1 || omp_in_parallel()) {
+    for (int ci = 0; ci < chunks; ++ci) piece(ci);
+    return;
+  }
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int ci = 0; ci < chunks; ++ci) piece(ci);
 }
 
 Linear Linear::load(const weights::SafeTensorsFile& f, const std::string& prefix, int in, int out,

@@ -92,7 +92,7 @@ TEST(EditCli, RealChairMeshDefaultsKeptPointsFollowTheCopyAndRunsAreReproducible
   if (!fs::exists(sweethome_chair())) GTEST_SKIP() << "realdata absent";
   bpc::testing::ScratchDir dir("edit");
   std::string out;
-  int rc = run_command(edit_cmd(sweethome_chair(), dir / "a", "--part seat --threads 2 --record-noise " + (dir / "noise.safetensors").string()), &out);
+  int rc = run_command(edit_cmd(sweethome_chair(), dir / "a", "--threads 2 --record-noise " + (dir / "noise.safetensors").string()), &out);
   ASSERT_EQ(rc, 0) << out;
   auto in = bpc::io::read_point_cloud(dir / "a" / "input_1024.ply");
   auto o1024 = bpc::io::read_point_cloud(dir / "a" / "output_1024.ply");
@@ -117,15 +117,11 @@ TEST(EditCli, RealChairMeshDefaultsKeptPointsFollowTheCopyAndRunsAreReproducible
   EXPECT_LT(worst, 0.05 * diag);
 
   // Same seed: bit-identical; another thread count: identical; replayed noise: identical.
-  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "b", "--part seat --threads 1"), &out), 0) << out;
-  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "c", "--part seat --threads 2 --seed 99 --noise " +
-                                                                 (dir / "noise.safetensors").string()), &out), 0) << out;
+  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "b", "--threads 1"), &out), 0) << out;
   for (const char* f : {"output.ply", "output_1024.ply", "copy.ply"}) {
     EXPECT_EQ(bpc::sha256_file(dir / "a" / f), bpc::sha256_file(dir / "b" / f)) << f << ": threads 2 vs 1";
   }
-  // --seed 99 changes the FPS starts, so only the noise replay of the same input matters here:
-  // compare a replay with the same seed instead.
-  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "d", "--part seat --noise " + (dir / "noise.safetensors").string()), &out), 0) << out;
+  ASSERT_EQ(run_command(edit_cmd(sweethome_chair(), dir / "d", "--noise " + (dir / "noise.safetensors").string()), &out), 0) << out;
   EXPECT_EQ(bpc::sha256_file(dir / "a" / "output.ply"), bpc::sha256_file(dir / "d" / "output.ply")) << "noise replay";
 }
 

@@ -4,6 +4,7 @@
 #include <random>
 #include <vector>
 
+#include "blendedpc/core/threads.hpp"
 #include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "testing/testing.hpp"
@@ -162,4 +163,28 @@ TEST(Kernels, ResultsDoNotDependOnBufferAlignment) {
   double s = 0;
   for (int j = 0; j < 250; ++j) s += ref_soft[size_t(j)];
   EXPECT_NEAR(s, 1.0, 1e-6);
+}
+
+// The thread count changes who computes a piece, never the pieces: bit-identical.
+TEST(Kernels, GemmAndAttentionAreIdenticalForAnyThreadCount) {
+  const int m = 700, k = 96, n = 130;
+  auto a = randv(size_t(m) * k, 31), b = randv(size_t(n) * k, 32);
+  AttentionSpec sp{64, 4, QkvLayout::PerHeadFused, false};
+  const int t = 600;
+  auto qkv = randv(size_t(t) * 192, 33);
+  std::vector<std::vector<float>> g, o;
+  for (int threads : {1, 2, 3}) {
+    bpc::set_num_threads(threads);
+    std::vector<float> c(size_t(m) * n), out(size_t(t) * 64);
+    gemm(false, true, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n);
+    AttentionScratch s;
+    attention(sp, qkv.data(), t, out.data(), s);
+    g.push_back(c);
+    o.push_back(out);
+  }
+  bpc::set_num_threads(0);
+  EXPECT_EQ(g[0], g[1]);
+  EXPECT_EQ(g[0], g[2]);
+  EXPECT_EQ(o[0], o[1]);
+  EXPECT_EQ(o[0], o[2]);
 }

@@ -9,9 +9,13 @@
 // Scores are q.k / sqrt(dh) (Point-E scales q and k by dh^-1/4 each: the same
 // product up to rounding), softmax over keys in float32, optional causal mask.
 //
+// Work is split into (head, query block) tasks, a fixed decomposition run on
+// the OpenMP threads, so the result does not depend on the thread count.
+//
 // Optional per-key log-weights let one key stand for several identical keys:
 // a key with multiplicity m contributes m * exp(s) to the softmax, i.e. its
 // score gets + log(m). (The upsampler's 256 identical grid tokens.)
+#include <cstddef>
 #include <vector>
 
 namespace bpc::nn {
@@ -26,9 +30,12 @@ struct AttentionSpec {
   int head_dim() const { return width / heads; }
 };
 
-// Scratch for the blocked kernel; grows on first use, then reused.
+// Scratch for the blocked kernel: one [block, T] scores buffer per thread;
+// grows on first use, then reused.
 struct AttentionScratch {
-  std::vector<float> scores;  // [block, T]
+  std::vector<float> scores;  // [threads, block, T]
+  int slots = 0;
+  std::size_t slot_size = 0;
   void reserve(int block, int t);
 };
 
