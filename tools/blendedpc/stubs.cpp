@@ -12,6 +12,5 @@ namespace bpc::cli {
     sub->callback([&ctx] { ctx.run = not_built(name, issue); });          \
   }
 
-BPC_STUB(register_eval, "eval", "Batch evaluation over ShapeTalk splits", "the metrics issue")
 
 }  // namespace bpc::cli

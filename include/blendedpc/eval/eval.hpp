@@ -1,0 +1,86 @@
+#pragma once
+// `blendedpc eval`: BlendedPC over ShapeTalk rows, resumable and sharded.
+//
+// For each selected row of this shard (shapetalk.hpp), in selection order:
+//   1. the source cloud (shape_path), the part (the CSV's part column when it
+//      names one, else the prompt: segment::resolve_part);
+//   2. the edit (edit::run_pipeline, its part given explicitly) into
+//      <out>/edits/<row_id>/ with keep_outputs, else <out>/.tmp/<row_id>/
+//      (removed after the row);
+//   3. the metrics (row_metrics.hpp) of the source vs edit/output.ply;
+//   4. one JSON line appended to <out>/results.jsonl and fsync'ed (results.hpp).
+// A row that fails (missing file, no part found, a model error) is recorded
+// with status "failed", the stage and the error, and the run goes on.
+//
+// Resuming: rows already in results.jsonl are skipped (failed ones too,
+// unless retry_failed). <out>/eval-run.json records the options that decide
+// the results (CSV files and their sha256, selection, shard, limit, models,
+// edit options); a restart with different ones is an InputError, so one
+// folder never mixes two configurations. One writer per folder (a lock).
+//
+// Row order and sharding: the selection of all CSV files (in order), then
+// the first `limit` rows (limit < 0: all), then row i -> shard i mod N.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "blendedpc/edit/pipeline.hpp"
+#include "blendedpc/eval/results.hpp"
+#include "blendedpc/eval/shapetalk.hpp"
+
+namespace bpc::eval {
+
+struct EvalOptions {
+  std::vector<std::filesystem::path> csv_files;
+  std::filesystem::path shapetalk_dir;
+  std::filesystem::path out_dir;
+  RowSelection selection;
+  std::string prompt_column = "utterance_spelled";
+  Shard shard;
+  int64_t limit = -1;
+  bool keep_outputs = false;
+  bool retry_failed = false;
+  // models_dir, seed, copy_prompt, postprocess and the edit options; input,
+  // prompt, category, part and out_dir are set per row.
+  edit::PipelineOptions edit;
+};
+
+struct EvalProgress {
+  int64_t done = 0;     // rows of this shard finished (this run and before)
+  int64_t total = 0;    // rows of this shard
+  int64_t failed = 0;   // failed rows among `done`
+  int64_t resumed = 0;  // rows found finished at start
+  double elapsed = 0;   // seconds of this run
+  double eta = -1;      // seconds left (-1 until a row has run)
+  std::string row_id;   // the row just finished
+  std::string status;   // its status
+};
+using EvalProgressCallback = std::function<void(const EvalProgress&)>;
+
+struct EvalSummary {
+  int64_t selected = 0;  // rows passing the selection (before limit)
+  int64_t in_shard = 0;
+  int64_t resumed = 0;   // already finished at start
+  int64_t ran = 0;       // evaluated by this run
+  int64_t ok = 0, failed = 0;  // over the whole shard (results.jsonl)
+  double seconds = 0;
+  std::filesystem::path results;
+};
+
+// The options a resumed run must share with the run that started the folder.
+Json run_config(const EvalOptions& opt);
+
+EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progress = {},
+                     const std::function<void(const std::string&)>& info = {});
+
+// The rows of this shard, in order (selection, limit, shard), with their
+// selection index.
+struct PlannedRow {
+  int64_t index = 0;
+  ShapeTalkRow row;
+};
+std::vector<PlannedRow> plan_rows(const EvalOptions& opt, int64_t* selected = nullptr);
+
+}  // namespace bpc::eval
