@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Downloads the public checkpoints BlendedPC uses, converts them to blendedpc weight
-# files (scripts/convert.py) and fills a models directory. See scripts/README-models.md.
+# files (scripts/convert.py) and fills a models directory. See README.md, "Getting the real models".
 #
 # Usage: scripts/get-models.sh [--models DIR] [--categories "chair table lamp"]
 #                              [--downloads DIR] [--from-dir DIR] [--no-metrics]
