@@ -1,5 +1,7 @@
 #include "blendedpc/metrics/clip_vision.hpp"
 
+#include "blendedpc/core/random.hpp"
+
 #include <cmath>
 #include <cstring>
 
@@ -107,28 +109,10 @@ std::vector<float> ClipVisionEncoder::encode(const std::vector<float>& pixel_val
 
 namespace {
 
-uint64_t splitmix64(uint64_t& s) {
-  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ull;
-  return h;
-}
-
 // Uniform in [-sqrt3 std, sqrt3 std] (zero mean, standard deviation std) plus mean.
 std::vector<float> uniform_values(const std::string& name, uint64_t seed, size_t n, double mean, double std) {
-  uint64_t s = seed ^ fnv1a(name);
   std::vector<float> v(n);
-  const double half = std::sqrt(3.0) * std;
-  for (auto& x : v) {
-    const double u = double(splitmix64(s) >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
-    x = float(mean + (2.0 * u - 1.0) * half);
-  }
+  fill_uniform(v.data(), n, name, seed, float(mean), float(std));
   return v;
 }
 

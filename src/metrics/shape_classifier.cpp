@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/random.hpp"
 #include "blendedpc/nn/ops.hpp"
 
 namespace bpc::metrics {
@@ -188,17 +189,7 @@ std::filesystem::path shape_classifier_path(const std::filesystem::path& models_
 
 namespace {
 
-// splitmix64: small, deterministic across platforms.
-struct SplitMix {
-  uint64_t s;
-  uint64_t next() {
-    uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  float uniform(float lo, float hi) { return lo + (hi - lo) * static_cast<float>((next() >> 40) * (1.0 / 16777216.0)); }
-};
+using SplitMix = bpc::SplitMix64;
 
 }  // namespace
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "blendedpc/core/random.hpp"
 #include "tensor_source.hpp"
 
 namespace bpc::model {
@@ -11,17 +12,6 @@ InpaintEWeights load_inpaint_e_weights(TensorSource& src, const InpaintEConfig& 
 UpsamplerWeights load_upsampler_weights(TensorSource& src, const UpsamplerConfig& cfg);
 
 namespace {
-uint64_t splitmix64(uint64_t& s) {
-  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
 bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
@@ -50,10 +40,7 @@ const float* RandomSource::get(const std::string& name, const weights::Shape& sh
       mean = 1.f;
       sd = 0.05f;
     }
-    // Uniform on [-sqrt(3), sqrt(3)] sd: unit variance, cheap to draw.
-    uint64_t state = seed_ ^ fnv1a(name);
-    const float a = std::sqrt(3.f) * sd * 2.f / 16777216.f;
-    for (auto& x : v) x = mean + (float(splitmix64(state) >> 40) - 8388608.f) * a;
+    fill_uniform(v.data(), v.size(), name, seed_, mean, sd);
   }
   entries_.push_back(std::move(e));
   return entries_.back().data.data();

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <map>
 
+#include "blendedpc/core/random.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 
 namespace bpc::text {
@@ -16,17 +17,6 @@ std::string utf8_of(char32_t c) {
   return s;
 }
 
-uint64_t splitmix64(uint64_t& s) {
-  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
 }  // namespace
 
 std::string learn_bpe_merges(const std::vector<std::string>& corpus, int n_merges) {
@@ -88,9 +78,7 @@ weights::SafeTensorsWriter tiny_clip_text_weights(int width, int layers, int hea
   weights::SafeTensorsWriter w;
   auto add = [&](const std::string& name, const weights::Shape& shape, float mean, float sd) {
     std::vector<float> v(size_t(weights::shape_numel(shape)));
-    uint64_t s = seed ^ fnv1a(name);
-    const float a = std::sqrt(3.f) * sd * 2.f / 16777216.f;
-    for (auto& x : v) x = mean + (float(splitmix64(s) >> 40) - 8388608.f) * a;
+    fill_uniform(v.data(), v.size(), name, seed, mean, sd);
     w.add_f32(name, shape, v.data());
   };
   const float lin = 1.f / std::sqrt(float(width));
