@@ -32,4 +32,4 @@ if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
 fi
 
 cd "$build"
-ctest --output-on-failure "$@"
+ctest --output-on-failure -j "$jobs" "$@"

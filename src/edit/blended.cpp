@@ -1,5 +1,6 @@
 #include "blendedpc/edit/blended.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -75,6 +76,20 @@ std::vector<float> masked_guidance(std::span<const float> full, int n, std::span
     for (int c = 3; c < 6; ++c) g[size_t(c) * n + i] = 255.f;
   }
   return g;
+}
+
+io::PointCloud output_to_point_cloud(std::span<const float> chw, int n, bool with_rgb) {
+  io::PointCloud pc;
+  pc.coords.resize(n, 3);
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) pc.coords(i, c) = chw[size_t(c) * n + i];
+  if (with_rgb) {
+    pc.rgb.resize(n, 3);
+    for (int i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c)
+        pc.rgb(i, c) = std::nearbyint(std::clamp(chw[size_t(3 + c) * n + i], 0.f, 255.f)) / 255.f;
+  }
+  return pc;
 }
 
 std::vector<float> upsample(model::Upsampler& up, std::span<const float> base, const std::string& run,

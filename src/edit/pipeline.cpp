@@ -132,18 +132,8 @@ std::vector<int64_t> per_model_point(const std::vector<int64_t>& v, const Prepar
 }
 
 io::PointCloud to_cloud(const std::vector<float>& chw, int n, const Prepared& prep, bool with_rgb) {
-  io::Coords pe(n, 3);
-  for (int i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) pe(i, c) = chw[size_t(c) * n + i];
-  io::PointCloud pc;
-  pc.coords = prep.to_source(pe);
-  if (with_rgb) {
-    pc.rgb.resize(n, 3);
-    // point_e output_to_point_clouds: clamp to [0, 255], round half to even, / 255
-    for (int i = 0; i < n; ++i)
-      for (int c = 0; c < 3; ++c)
-        pc.rgb(i, c) = std::nearbyint(std::clamp(chw[size_t(3 + c) * n + i], 0.f, 255.f)) / 255.f;
-  }
+  io::PointCloud pc = output_to_point_cloud(chw, n, with_rgb);
+  pc.coords = prep.to_source(pc.coords);
   return pc;
 }
 

@@ -162,3 +162,44 @@ TEST(EditCli, BadInputGivesClearErrorsAndExitTwo) {
   EXPECT_NE(out.find("--category"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(dir / "out"));
 }
+
+// REGRESSION GOLDEN (not proof of correctness: these numbers came from our own
+// code). Summary statistics of a short tiny-weight edit of the generated chair,
+// compared within 1e-4 of the shape's size so that a BLAS kernel of another CPU
+// does not trip it. Regenerate with scripts/update-goldens.sh after an
+// intended change, and say why in the commit.
+TEST(EditCli, GoldenRegressionOfATinyEdit) {
+  const fs::path golden = bpc::testing::source_dir() / "data/goldens/edit-tiny-generated-chair.json";
+  bpc::testing::ScratchDir dir("golden");
+  write_generated_chair(dir / "chair.ply", dir / "labels.txt");
+  std::string out;
+  ASSERT_EQ(run_command(edit_cmd(dir / "chair.ply", dir / "out", "--part leg --labels " + (dir / "labels.txt").string() +
+                                                                   " --steps 12 --t-r 4 --upsample-steps 6 --seed 3 --threads 2"),
+                        &out), 0) << out;
+  nlohmann::ordered_json stats;
+  for (const char* f : {"output.ply", "output_1024.ply", "copy.ply"}) {
+    auto pc = bpc::io::read_point_cloud(dir / "out" / f);
+    Eigen::Vector3f c = pc.coords.colwise().mean(), lo = pc.coords.colwise().minCoeff(), hi = pc.coords.colwise().maxCoeff();
+    Eigen::Vector3f rgb = pc.rgb.colwise().mean();
+    stats[f] = {{"points", pc.size()},
+                {"centroid", {c.x(), c.y(), c.z()}},
+                {"min", {lo.x(), lo.y(), lo.z()}},
+                {"max", {hi.x(), hi.y(), hi.z()}},
+                {"mean_rgb", {rgb.x(), rgb.y(), rgb.z()}}};
+  }
+  if (const char* up = std::getenv("BLENDEDPC_UPDATE_GOLDENS"); up && std::string(up) == "1") {
+    bpc::write_text_atomically(golden, stats.dump(2) + "\n");
+    GTEST_SKIP() << "wrote " << golden;
+  }
+  ASSERT_TRUE(fs::exists(golden)) << "missing golden " << golden << " (scripts/update-goldens.sh)";
+  auto ref = nlohmann::json::parse(bpc::read_file_text(golden));
+  const double tol = 1e-4 * 1.2;  // the generated chair is about 1.2 across
+  for (auto it = ref.begin(); it != ref.end(); ++it) {
+    const auto& a = stats[it.key()];
+    EXPECT_EQ(a["points"], (*it)["points"]) << it.key();
+    for (const char* k : {"centroid", "min", "max", "mean_rgb"})
+      for (int i = 0; i < 3; ++i)
+        EXPECT_NEAR(a[k][i].get<double>(), (*it)[k][i].get<double>(), std::string(k) == "mean_rgb" ? 1e-3 : tol)
+            << it.key() << " " << k << "[" << i << "]";
+  }
+}

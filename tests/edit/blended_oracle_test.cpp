@@ -2,6 +2,7 @@
 // against fixtures/sampler: the official code's run on a real ShapeTalk chair
 // with every random draw recorded. Replaying those draws must reproduce the
 // per-step states, the predictor calls and the final samples.
+#include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
 
@@ -130,6 +131,16 @@ TEST(BlendedEditOracle, ReplayedRunReproducesTheOfficialCopyAndEditRuns) {
   auto edit_ref = fx.vec(fx.sampler, "edit.samples");
   ASSERT_EQ(r.samples.size(), edit_ref.size());
   BPC_EXPECT_CLOSE("edit.samples", r.samples.data(), edit_ref.data(), edit_ref.size(), 1e-3);
+  // output_to_point_clouds of the samples: coords and rounded colours.
+  const int total = int(edit_ref.size() / 6);
+  auto pc = edit::output_to_point_cloud(r.samples, total);
+  auto pc_coords = fx.sampler->floats("edit.pc_coords"), pc_rgb = fx.sampler->floats("edit.pc_rgb");
+  BPC_EXPECT_CLOSE("edit.pc_coords", pc.coords.data(), pc_coords.data, size_t(3) * total, 1e-3);
+  int rgb_off = 0;
+  for (int i = 0; i < 3 * total; ++i)
+    if (std::fabs(pc.rgb.data()[i] - pc_rgb.data[i]) > 1.5f / 255.f) ++rgb_off;
+  std::printf("[ parity ] edit.pc_rgb: %d of %d values differ by more than one step of 1/255\n", rgb_off, 3 * total);
+  EXPECT_EQ(rgb_off, 0);
   // The copy run's base output is the first N points of its samples.
   auto copy_ref = fx.vec(fx.sampler, "copy.samples");
   const int tot = int(copy_ref.size() / 6);
@@ -138,7 +149,6 @@ TEST(BlendedEditOracle, ReplayedRunReproducesTheOfficialCopyAndEditRuns) {
     std::copy(copy_ref.begin() + size_t(c) * tot, copy_ref.begin() + size_t(c) * tot + n, copy_base_ref.begin() + size_t(c) * n);
   BPC_EXPECT_CLOSE("copy base (samples[:, :, :N])", r.copy_base.data(), copy_base_ref.data(), sz, 1e-3);
   // Coordinates alone, relative to their own scale.
-  const int total = int(edit_ref.size() / 6);
   BPC_EXPECT_CLOSE("edit.samples xyz", r.samples.data(), edit_ref.data(), size_t(3) * total, 1e-3);
   EXPECT_EQ(r.base_calls, fx.desc["n_denoiser_calls"]["copy.base"].get<int64_t>() +
                               2 * (opt.steps - r.transition_step) - 1);

@@ -26,6 +26,7 @@
 #include "blendedpc/core/progress.hpp"
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/diffusion/sampler.hpp"
+#include "blendedpc/io/point_cloud.hpp"
 #include "blendedpc/model/inpaint_e.hpp"
 #include "blendedpc/model/upsampler.hpp"
 
@@ -93,6 +94,10 @@ struct EditModels {
 // copy's draws. Progress stages: "copy pass", "edit pass", "upsample".
 EditResult run_edit(const EditModels& models, const EditInputs& in, const EditOptions& opt,
                     diffusion::NoiseSource& noise, const ProgressCallback& progress = {});
+
+// point_e output_to_point_clouds: coords = the xyz channels (not clamped),
+// RGB = clamp(v, 0, 255) rounded half to even / 255. Input [6, n] unscaled.
+io::PointCloud output_to_point_cloud(std::span<const float> chw, int n, bool with_rgb = true);
 
 // The upsampler stage on a base output [6, M] unscaled: returns [6, M + N] unscaled.
 std::vector<float> upsample(model::Upsampler& up, std::span<const float> base, const std::string& run,
