@@ -42,7 +42,8 @@ fi
 out="$here/blendedpc-out/demo-chair-shorter-legs"
 echo "demo: editing $chair with \"shorter legs\" (tiny random models: the edit is not meaningful)"
 "$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" "$@"
+"$bin" render --in "$out/input_1024.ply" --in "$out/output.ply" --fit 0.4 --out "$out/before_after.png"
 echo
-echo "demo: outputs in $out"
+echo "demo: outputs in $out (before_after.png: input left, edit right)"
 ls -1 "$out"
 echo "demo: note: these came from tiny random test models; see README 'Getting the real models' for real edits."
