@@ -10,7 +10,7 @@ bool stderr_is_tty() { return ::isatty(STDERR_FILENO) == 1; }
 
 ProgressBar::ProgressBar(bool enabled) : enabled_(enabled && stderr_is_tty()) {}
 
-static std::string fmt_time(double s) {
+std::string format_duration(double s) {
   if (s < 0 || s > 1e7) return "--:--";
   long t = long(s + 0.5);
   char b[32];
@@ -36,7 +36,7 @@ void ProgressBar::operator()(const ProgressEvent& ev) {
   std::string bar(size_t(fill), '#');
   bar.resize(width, ' ');
   std::fprintf(stderr, "\r%-12s [%s] %d/%d  elapsed %s  eta %s ", ev.stage.c_str(), bar.c_str(),
-               ev.step, ev.total, fmt_time(el).c_str(), fmt_time(eta).c_str());
+               ev.step, ev.total, format_duration(el).c_str(), format_duration(eta).c_str());
   line_open_ = true;
   if (ev.step >= ev.total) {
     std::fputc('\n', stderr);

@@ -202,13 +202,7 @@ weights::SafeTensorsWriter tiny_pointnet_cls_weights(uint64_t seed, const std::v
   SplitMix rng{seed * 0x2545F4914F6CDD1Dull + 0x7654321ull};
   weights::SafeTensorsWriter wr;
   auto put = [&](const std::string& name, const Shape& shape, const std::vector<float>& v) {
-    if (dtype == weights::DType::F32) {
-      wr.add_f32(name, shape, v.data());
-    } else {
-      std::vector<uint16_t> h(v.size());
-      for (size_t i = 0; i < v.size(); ++i) h[i] = weights::f32_to_f16(v[i]);
-      wr.add(name, weights::DType::F16, shape, h.data());
-    }
+    wr.add_floats(name, shape, v.data(), dtype);
   };
   // He-uniform weights keep per-shape differences alive through the layers.
   auto matrix = [&](const std::string& name, const Shape& shape, int in) {

@@ -222,13 +222,7 @@ weights::SafeTensorsWriter tiny_pointnet_seg_weights(int k, uint64_t seed, const
   SplitMix rng{seed * 0x2545F4914F6CDD1Dull + 0x1234567ull};
   weights::SafeTensorsWriter wr;
   auto put = [&](const std::string& name, const Shape& shape, const std::vector<float>& v) {
-    if (dtype == weights::DType::F32) {
-      wr.add_f32(name, shape, v.data());
-    } else {
-      std::vector<uint16_t> h(v.size());
-      for (size_t i = 0; i < v.size(); ++i) h[i] = weights::f32_to_f16(v[i]);
-      wr.add(name, weights::DType::F16, shape, h.data());
-    }
+    wr.add_floats(name, shape, v.data(), dtype);
   };
   // He-uniform weights (bound sqrt(6 / fan_in)) and small biases: with
   // PyTorch's default init (1/sqrt(fan_in) for both) per-point differences

@@ -402,6 +402,16 @@ void SafeTensorsWriter::add_i64(const std::string& name, const Shape& shape, con
   add(name, DType::I64, shape, data);
 }
 
+void SafeTensorsWriter::add_floats(const std::string& name, const Shape& shape, const float* data, DType stored) {
+  const size_t n = size_t(shape_numel(shape));
+  if (stored == DType::F32) return add_f32(name, shape, data);
+  if (stored != DType::F16 && stored != DType::BF16)
+    throw Error("safetensors writer", std::string("cannot store floats as ") + dtype_name(stored));
+  std::vector<uint16_t> h(n);
+  for (size_t i = 0; i < n; ++i) h[i] = stored == DType::F16 ? f32_to_f16(data[i]) : f32_to_bf16(data[i]);
+  add(name, stored, shape, h.data());
+}
+
 void SafeTensorsWriter::set_metadata(const std::string& key, const std::string& value) {
   metadata_[key] = value;
 }

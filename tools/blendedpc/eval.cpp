@@ -29,16 +29,6 @@ struct EvalCliOptions {
   bool no_upsample = false;
 };
 
-std::string fmt_time(double s) {
-  if (s < 0 || s > 1e8) return "--:--";
-  long t = long(s + 0.5);
-  char b[32];
-  if (t >= 3600)
-    std::snprintf(b, sizeof b, "%ld:%02ld:%02ld", t / 3600, (t / 60) % 60, t % 60);
-  else
-    std::snprintf(b, sizeof b, "%ld:%02ld", t / 60, t % 60);
-  return b;
-}
 
 int run_report(const EvalCliOptions& o) {
   std::vector<std::filesystem::path> dirs(o.report.begin(), o.report.end());
@@ -85,7 +75,7 @@ int run_eval_cli(EvalCliOptions& o, const Context& ctx) {
     std::string bar(size_t(fill), '#');
     bar.resize(width, ' ');
     std::fprintf(stderr, "\rrows [%s] %lld/%lld  failed %lld  elapsed %s  eta %s ", bar.c_str(), (long long)p.done,
-                 (long long)p.total, (long long)p.failed, fmt_time(p.elapsed).c_str(), fmt_time(p.eta).c_str());
+                 (long long)p.total, (long long)p.failed, format_duration(p.elapsed).c_str(), format_duration(p.eta).c_str());
     if (p.done >= p.total) std::fputc('\n', stderr);
     std::fflush(stderr);
   };

@@ -31,6 +31,9 @@ class ProgressBar {
   bool line_open_ = false;
 };
 
+// "m:ss" or "h:mm:ss"; "--:--" for a negative or absurd value.
+std::string format_duration(double seconds);
+
 // True when stderr is a terminal.
 bool stderr_is_tty();
 

@@ -114,6 +114,8 @@ class SafeTensorsWriter {
   void add(const std::string& name, DType dtype, const Shape& shape, const void* data);
   void add_f32(const std::string& name, const Shape& shape, const float* data);
   void add_i64(const std::string& name, const Shape& shape, const int64_t* data);
+  // float32 values stored as F32, F16 or BF16 (rounded to nearest even).
+  void add_floats(const std::string& name, const Shape& shape, const float* data, DType stored);
   void set_metadata(const std::string& key, const std::string& value);
   // Sets format=blendedpc, kind and config (serialised JSON).
   void set_model(const std::string& kind, const nlohmann::json& config);
