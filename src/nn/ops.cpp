@@ -11,6 +11,7 @@
 #include <cstring>
 
 #include "blendedpc/core/error.hpp"
+#include "gemm_avx512.hpp"
 
 namespace bpc::nn {
 
@@ -18,9 +19,21 @@ namespace bpc::nn {
 // are the same whatever the thread count.
 constexpr int kGemmRowChunk = 256;
 
+extern "C" char* openblas_get_corename(void);
+
+std::string gemm_backend() {
+  if (detail::avx512_gemm_available()) return "avx512";
+  const char* core = openblas_get_corename();
+  return std::string("openblas-") + (core ? core : "?");
+}
+
 void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc) {
   if (m == 0 || n == 0) return;
+  if (detail::avx512_gemm_available()) {
+    detail::avx512_gemm({trans_a, trans_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc});
+    return;
+  }
   const int chunks = (m + kGemmRowChunk - 1) / kGemmRowChunk;
   auto piece = [&](int ci) {
     const int r0 = ci * kGemmRowChunk, mr = std::min(kGemmRowChunk, m - r0);

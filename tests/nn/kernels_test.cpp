@@ -1,6 +1,7 @@
 // Kernel tests against direct double-precision loops written from the
 // definitions (independent of the blocked/BLAS code paths), plus properties.
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <vector>
 
@@ -167,7 +168,7 @@ TEST(Kernels, ResultsDoNotDependOnBufferAlignment) {
 
 // The thread count changes who computes a piece, never the pieces: bit-identical.
 TEST(Kernels, GemmAndAttentionAreIdenticalForAnyThreadCount) {
-  const int m = 700, k = 96, n = 130;
+  const int m = 700, k = 600, n = 130;  // K over several blocks of the AVX-512 kernel
   auto a = randv(size_t(m) * k, 31), b = randv(size_t(n) * k, 32);
   AttentionSpec sp{64, 4, QkvLayout::PerHeadFused, false};
   const int t = 600;
@@ -187,4 +188,74 @@ TEST(Kernels, GemmAndAttentionAreIdenticalForAnyThreadCount) {
   EXPECT_EQ(g[0], g[2]);
   EXPECT_EQ(o[0], o[1]);
   EXPECT_EQ(o[0], o[2]);
+}
+
+// nn::gemm against the definition in double: every transposition, tails in
+// M, N and K (K over several blocks), leading dimensions wider than the
+// operands, alpha and beta, and the serial and threaded paths.
+TEST(Gemm, MatchesTheDefinitionForEveryShapeAndTransposition) {
+  struct Case {
+    int m, n, k;
+  };
+  const Case cases[] = {{1, 1, 1}, {13, 17, 300}, {37, 45, 70}, {130, 33, 600}, {300, 95, 257}, {5, 64, 4100}, {260, 520, 64}};
+  std::printf("[ gemm ] backend %s\n", gemm_backend().c_str());
+  uint32_t seed = 100;
+  for (const auto& cs : cases)
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb)
+        for (float beta : {0.f, 0.5f}) {
+          const int m = cs.m, n = cs.n, k = cs.k;
+          const int lda = (ta ? m : k) + 3, ldb = (tb ? k : n) + 5, ldc = n + 7;
+          auto a = randv(size_t(ta ? k : m) * lda, ++seed), b = randv(size_t(tb ? n : k) * ldb, ++seed);
+          auto c = randv(size_t(m) * ldc, ++seed);
+          auto c0 = c;
+          const float alpha = 0.75f;
+          gemm(ta, tb, m, n, k, alpha, a.data(), lda, b.data(), ldb, beta, c.data(), ldc);
+          double worst = 0;
+          for (int i = 0; i < m; ++i)
+            for (int j = 0; j < ldc; ++j) {
+              if (j >= n) {  // outside the product: untouched
+                ASSERT_EQ(c[size_t(i) * ldc + j], c0[size_t(i) * ldc + j]);
+                continue;
+              }
+              double s = 0, mag = 0;
+              for (int p = 0; p < k; ++p) {
+                double x = ta ? a[size_t(p) * lda + i] : a[size_t(i) * lda + p];
+                double y = tb ? b[size_t(j) * ldb + p] : b[size_t(p) * ldb + j];
+                s += x * y;
+                mag += std::fabs(x * y);
+              }
+              const double ref = alpha * s + beta * c0[size_t(i) * ldc + j];
+              // fp32 accumulation: error within a few ulp of the sum of magnitudes
+              const double err = std::fabs(c[size_t(i) * ldc + j] - ref) / (1e-30 + mag + std::fabs(ref));
+              worst = std::max(worst, err);
+            }
+          EXPECT_LT(worst, 4e-6 * std::sqrt(double(k))) << m << "x" << n << "x" << k << " ta " << ta << " tb " << tb;
+        }
+}
+
+TEST(Gemm, ZeroKScalesC) {
+  std::vector<float> c = {1.f, 2.f, std::nanf(""), 4.f};
+  gemm(false, false, 2, 2, 0, 1.f, nullptr, 1, nullptr, 2, 0.f, c.data(), 2);
+  EXPECT_EQ(c, std::vector<float>(4, 0.f));  // beta 0: C is overwritten, not read
+  std::vector<float> d = {1.f, 2.f, 3.f, 4.f};
+  gemm(false, false, 2, 2, 0, 1.f, nullptr, 1, nullptr, 2, 2.f, d.data(), 2);
+  EXPECT_EQ(d, (std::vector<float>{2.f, 4.f, 6.f, 8.f}));
+}
+
+// A product run inside a parallel region (as attention's tasks do) gives the
+// same bits as the threaded one outside.
+TEST(Gemm, InsideAParallelRegionEqualsOutside) {
+  const int m = 400, n = 200, k = 600;
+  auto a = randv(size_t(m) * k, 71), b = randv(size_t(k) * n, 72);
+  std::vector<float> outside(size_t(m) * n), inside(size_t(m) * n);
+  bpc::set_num_threads(2);
+  gemm(false, false, m, n, k, 1.f, a.data(), k, b.data(), n, 0.f, outside.data(), n);
+#pragma omp parallel num_threads(2)
+  {
+#pragma omp single
+    gemm(false, false, m, n, k, 1.f, a.data(), k, b.data(), n, 0.f, inside.data(), n);
+  }
+  bpc::set_num_threads(0);
+  EXPECT_EQ(inside, outside);
 }

@@ -80,7 +80,11 @@ double best_time(int repeats, F&& f) {
 double sgemm_gflops() {
   const int m = 1026, k = 512, n = 1536;
   std::vector<float> a(size_t(m) * k, 0.5f), b(size_t(n) * k, 0.25f), c(size_t(m) * n);
-  const double s = best_time(5, [&] { nn::gemm(false, true, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n); });
+  auto run = [&] { nn::gemm(false, true, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n); };
+  // Warm up for half a second first: the first ~100 ms of wide-vector work
+  // after idle run at about a third of the rate (clock and vector-unit ramp).
+  for (double t0 = now_s(); now_s() - t0 < 0.5;) run();
+  const double s = best_time(10, run);
   return 2.0 * m * n * k / s / 1e9;
 }
 
@@ -95,7 +99,7 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
 int run_bench(const BenchOptions& o) {
   const int threads = num_threads();
   const double sgemm = sgemm_gflops();
-  if (!o.json) std::printf("cpu: %s, threads: %d\nsgemm 1026x512 * 512x1536: %.1f GFLOP/s\n", cpu_model().c_str(), threads, sgemm);
+  if (!o.json) std::printf("cpu: %s, threads: %d, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s\n", cpu_model().c_str(), threads, nn::gemm_backend().c_str(), sgemm);
 
   // Inpaint-E at the real size (base40M-textvec + 12 control blocks); the
   // unused backbone.resblocks are not generated.
@@ -196,6 +200,7 @@ int run_bench(const BenchOptions& o) {
     nlohmann::ordered_json j;
     j["cpu"] = cpu_model();
     j["threads"] = threads;
+    j["gemm"] = nn::gemm_backend();
     j["sgemm_gflops"] = sgemm;
     j["inpaint_e_cfg_forward_s"] = t_cfg;
     j["inpaint_e_cfg_forward_gflop"] = f_cfg / 1e9;

@@ -12,9 +12,15 @@
 
 namespace bpc::nn {
 
-// C[M,N] = alpha * op(A) op(B) + beta * C, row-major, via BLAS (OpenBLAS sgemm).
+// C[M,N] = alpha * op(A) op(B) + beta * C, row-major. On AVX-512 CPUs our own
+// kernel (nn/gemm_avx512.cpp), else BLAS sgemm in fixed 256-row chunks; either
+// way on the OpenMP threads, with results independent of the thread count.
+// BLENDEDPC_GEMM=blas in the environment forces the BLAS path.
 void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc);
+
+// Which product nn::gemm runs here: "avx512" or "openblas-<core>".
+std::string gemm_backend();
 
 // y = x W^T + b (torch.nn.Linear), W [out, in].
 struct Linear {
