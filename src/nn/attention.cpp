@@ -4,14 +4,96 @@
 #include <cmath>
 
 #include "blendedpc/nn/ops.hpp"
+#include "gemm_avx512.hpp"
 
 #include <omp.h>
 
 namespace bpc::nn {
 
 namespace {
-constexpr int kQueryBlock = 128;  // scores block [128, T] stays cache-resident
+constexpr int kQueryBlock = 128;  // BLAS path: scores block [128, T]
+// AVX-512 path: scores block [48, T] (768 KiB at T = 4098: L2-resident), a
+// multiple of the kernel's 12-row tiles.
+constexpr int kQueryBlockAvx = 48;
+
+int task_offsets(const AttentionSpec& spec, int h, int& ko, int& vo) {
+  const int w = spec.width, dh = spec.head_dim();
+  if (spec.layout == QkvLayout::PerHeadFused) {
+    const int qo = 3 * dh * h;  // per-head [q|k|v], point_e/models/transformer.py QKVMultiheadAttention
+    ko = qo + dh;
+    vo = qo + 2 * dh;
+    return qo;
+  }
+  ko = w + h * dh;  // [all q | all k | all v], torch nn.MultiheadAttention in_proj
+  vo = 2 * w + h * dh;
+  return h * dh;
 }
+
+// Keys and values of every head packed once, shared by all query blocks; per
+// block: scores = q.k^T * scale (+ log weights, causal mask), exp without the
+// division, times the packed values, then each output row / its sum.
+void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float* out, AttentionScratch& scratch,
+                      int q0, int tq, const float* key_log_weight, int ldo) {
+  using namespace detail;
+  const int heads = spec.heads, dh = spec.head_dim(), ld = 3 * spec.width;
+  const float scale = 1.f / std::sqrt(float(dh));
+  const int block = std::min(kQueryBlockAvx, std::max(tq, 1));
+  scratch.reserve(block, t);
+  const size_t kfl = packed_b_floats(t, dh), vfl = packed_b_floats(dh, t);
+  const size_t per_head = kfl + vfl;
+  if (scratch.packed.size() < per_head * heads) scratch.packed.resize(per_head * heads);
+  if (scratch.sums.size() < size_t(scratch.slots) * block) scratch.sums.resize(size_t(scratch.slots) * block);
+  float* packed = scratch.packed.data();
+  const bool serial = omp_in_parallel();
+  auto pack_head = [&](int h) {
+    int ko, vo;
+    task_offsets(spec, h, ko, vo);
+    pack_b(true, t, dh, qkv + ko, ld, packed + per_head * h);           // op(B) = K^T [dh, t]
+    pack_b(false, dh, t, qkv + vo, ld, packed + per_head * h + kfl);    // op(B) = V [t, dh]
+  };
+  const int nblocks = (tq + block - 1) / block;
+  const int tasks = heads * nblocks;
+  auto task = [&](int ti, int slot) {
+    const int h = ti / nblocks, b0 = (ti % nblocks) * block;
+    int ko, vo;
+    const int qo = task_offsets(spec, h, ko, vo);
+    const int nb = std::min(block, tq - b0);
+    const int qrow = q0 + b0;
+    const int nk = spec.causal ? std::min(t, qrow + nb) : t;
+    float* s = scratch.scores.data() + size_t(slot) * scratch.slot_size;
+    float* sums = scratch.sums.data() + size_t(slot) * block;
+    const PackedB kb{packed + per_head * h, t, dh}, vb{packed + per_head * h + kfl, dh, t};
+    gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
+    for (int r = 0; r < nb; ++r) {
+      float* sr = s + size_t(r) * nk;
+      if (key_log_weight)
+        for (int j = 0; j < nk; ++j) sr[j] += key_log_weight[j];
+      if (spec.causal)
+        for (int j = qrow + r + 1; j < nk; ++j) sr[j] = -INFINITY;
+    }
+    exp_rows_unnormalised(s, nb, nk, nk, sums);
+    float* o = out + size_t(b0) * ldo + h * dh;
+    gemm_prepacked(nb, dh, nk, 1.f, s, nk, vb, 0.f, o, ldo);
+    for (int r = 0; r < nb; ++r) {
+      const float inv = 1.f / sums[r];
+      float* orow = o + size_t(r) * ldo;
+      for (int c = 0; c < dh; ++c) orow[c] *= inv;
+    }
+  };
+  if (serial) {
+    for (int h = 0; h < heads; ++h) pack_head(h);
+    for (int ti = 0; ti < tasks; ++ti) task(ti, 0);
+    return;
+  }
+#pragma omp parallel
+  {
+#pragma omp for schedule(dynamic, 1)
+    for (int h = 0; h < heads; ++h) pack_head(h);
+#pragma omp for schedule(dynamic, 1)
+    for (int ti = 0; ti < tasks; ++ti) task(ti, omp_get_thread_num());
+  }
+}
+}  // namespace
 
 void AttentionScratch::reserve(int block, int t) {
   const int threads = std::max(1, omp_get_max_threads());
@@ -28,6 +110,10 @@ void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
   const int ld = 3 * w;
   if (tq < 0) tq = t - q0;
   if (!ldo) ldo = w;
+  if (detail::avx512_gemm_available()) {
+    attention_avx512(spec, qkv, t, out, scratch, q0, tq, key_log_weight, ldo);
+    return;
+  }
   const float scale = 1.f / std::sqrt(float(dh));
   const int block = std::min(kQueryBlock, std::max(tq, 1));
   scratch.reserve(block, t);

@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -104,12 +105,12 @@ void pack_b_panel(const float* b, int ldb, bool trans, int n, int j0, int p0, in
 // first: this is the first K block, C = alpha*acc + beta*C (beta 0: C not read).
 template <int R>
 BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict b, float* c, int ldc, int rows,
-                     int cols, float alpha, float beta, bool first) {
+                     int cols, float alpha, float beta, bool first, const float* bias) {
   __m512 acc0[R], acc1[R];
   for (int i = 0; i < R; ++i) acc0[i] = acc1[i] = _mm512_setzero_ps();
   for (int p = 0; p < kc; ++p) {
-    const __m512 b0 = _mm512_load_ps(b + size_t(p) * kNr);
-    const __m512 b1 = _mm512_load_ps(b + size_t(p) * kNr + 16);
+    const __m512 b0 = _mm512_loadu_ps(b + size_t(p) * kNr);
+    const __m512 b1 = _mm512_loadu_ps(b + size_t(p) * kNr + 16);
     const float* ap = a + size_t(p) * kMr;
     for (int i = 0; i < R; ++i) {
       const __m512 av = _mm512_set1_ps(ap[i]);
@@ -122,9 +123,16 @@ BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict 
   const __m512 va = _mm512_set1_ps(alpha);
   const __m512 vb = _mm512_set1_ps(first ? beta : 1.f);
   const bool read_c = !(first && beta == 0.f);
+  const bool add_bias = first && bias;
+  const __m512 bias0 = add_bias ? _mm512_maskz_loadu_ps(m0, bias) : _mm512_setzero_ps();
+  const __m512 bias1 = add_bias ? _mm512_maskz_loadu_ps(m1, bias + 16) : _mm512_setzero_ps();
   for (int i = 0; i < R && i < rows; ++i) {
     float* cr = c + size_t(i) * ldc;
     __m512 r0 = _mm512_mul_ps(va, acc0[i]), r1 = _mm512_mul_ps(va, acc1[i]);
+    if (add_bias) {
+      r0 = _mm512_add_ps(r0, bias0);
+      r1 = _mm512_add_ps(r1, bias1);
+    }
     if (read_c) {
       r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cr), r0);
       r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cr + 16), r1);
@@ -134,7 +142,7 @@ BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict 
   }
 }
 
-using TileFn = void (*)(int, const float*, const float*, float*, int, int, int, float, float, bool);
+using TileFn = void (*)(int, const float*, const float*, float*, int, int, int, float, float, bool, const float*);
 template <int... R>
 constexpr auto make_tiles(std::integer_sequence<int, R...>) {
   return std::array<TileFn, sizeof...(R)>{&tile<R + 1>...};
@@ -154,12 +162,136 @@ void rows_block(const Gemm& g, int i0, int mb, int p0, int kc, const float* bp, 
     for (int t0 = 0; t0 < mb; t0 += kMr) {
       const int rows = std::min(kMr, mb - t0);
       kTiles[rows - 1](kc, ap + size_t(t0) * kc, b, g.c + size_t(i0 + t0) * g.ldc + j0, g.ldc, rows, cols, g.alpha,
-                       g.beta, first);
+                       g.beta, first, g.bias ? g.bias + j0 : nullptr);
     }
   }
 }
 
+// As tile<R>, with A read in place: row i at a + i * lda, k contiguous.
+template <int R>
+BPC_AVX512 void tile_direct(int kc, const float* __restrict a, int lda, const float* __restrict b, float* c, int ldc,
+                            int cols, float alpha, float beta, bool first) {
+  __m512 acc0[R], acc1[R];
+  for (int i = 0; i < R; ++i) acc0[i] = acc1[i] = _mm512_setzero_ps();
+  for (int p = 0; p < kc; ++p) {
+    const __m512 b0 = _mm512_loadu_ps(b + size_t(p) * kNr);
+    const __m512 b1 = _mm512_loadu_ps(b + size_t(p) * kNr + 16);
+    for (int i = 0; i < R; ++i) {
+      const __m512 av = _mm512_set1_ps(a[size_t(i) * lda + p]);
+      acc0[i] = _mm512_fmadd_ps(av, b0, acc0[i]);
+      acc1[i] = _mm512_fmadd_ps(av, b1, acc1[i]);
+    }
+  }
+  const __mmask16 m0 = cols >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << cols) - 1);
+  const __mmask16 m1 = cols >= 32 ? __mmask16(0xFFFF) : cols <= 16 ? __mmask16(0) : __mmask16((1u << (cols - 16)) - 1);
+  const __m512 va = _mm512_set1_ps(alpha);
+  const __m512 vb = _mm512_set1_ps(first ? beta : 1.f);
+  const bool read_c = !(first && beta == 0.f);
+  for (int i = 0; i < R; ++i) {
+    float* cr = c + size_t(i) * ldc;
+    __m512 r0 = _mm512_mul_ps(va, acc0[i]), r1 = _mm512_mul_ps(va, acc1[i]);
+    if (read_c) {
+      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cr), r0);
+      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cr + 16), r1);
+    }
+    _mm512_mask_storeu_ps(cr, m0, r0);
+    _mm512_mask_storeu_ps(cr + 16, m1, r1);
+  }
+}
+
+using DirectFn = void (*)(int, const float*, int, const float*, float*, int, int, float, float, bool);
+template <int... R>
+constexpr auto make_direct(std::integer_sequence<int, R...>) {
+  return std::array<DirectFn, sizeof...(R)>{&tile_direct<R + 1>...};
+}
+constexpr auto kDirect = make_direct(std::make_integer_sequence<int, kMr>{});
+
+// exp on 16 lanes: 2^n * p(r), n = round(x / ln 2), |r| <= ln 2 / 2, Cephes'
+// expf polynomial (about 1 ulp); lanes below -87.3 (incl. -inf: masked keys)
+// give exactly 0.
+BPC_AVX512 inline __m512 exp16(__m512 x) {
+  const __mmask16 live = _mm512_cmp_ps_mask(x, _mm512_set1_ps(-87.3f), _CMP_GE_OQ);
+  x = _mm512_max_ps(x, _mm512_set1_ps(-87.3f));
+  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
+                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);
+  r = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), r);
+  __m512 p = _mm512_set1_ps(1.9875691500e-4f);
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.3981999507e-3f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(8.3334519073e-3f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(4.1665795894e-2f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.6666665459e-1f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(5.0000001201e-1f));
+  p = _mm512_fmadd_ps(p, _mm512_mul_ps(r, r), r);
+  p = _mm512_add_ps(p, _mm512_set1_ps(1.f));
+  return _mm512_maskz_scalef_ps(live, p, n);
+}
+
 }  // namespace
+
+size_t packed_b_floats(int n, int k) {
+  const size_t panels = size_t((n + kNr - 1) / kNr);
+  return panels * size_t(k) * kNr;
+}
+
+void pack_b(bool trans_b, int n, int k, const float* b, int ldb, float* dst) {
+  const int panels = (n + kNr - 1) / kNr;
+  for (int p0 = 0; p0 < k; p0 += kKc) {
+    const int kc = std::min(kKc, k - p0);
+    float* blk = dst + size_t(p0) * panels * kNr;
+    for (int jp = 0; jp < panels; ++jp) pack_b_panel(b, ldb, trans_b, n, jp * kNr, p0, kc, blk + size_t(jp) * kc * kNr);
+  }
+}
+
+void gemm_prepacked(int m, int n, int k, float alpha, const float* a, int lda, const PackedB& bp, float beta, float* c,
+                    int ldc) {
+  const int panels_all = (bp.n + kNr - 1) / kNr;
+  const int panels = (n + kNr - 1) / kNr;
+  for (int p0 = 0; p0 < k; p0 += kKc) {
+    const int kc_packed = std::min(kKc, bp.k - p0);
+    const int kc = std::min(kc_packed, k - p0);
+    const float* blk = bp.data + size_t(p0) * panels_all * kNr;
+    const bool first = p0 == 0;
+    for (int jp = 0; jp < panels; ++jp) {
+      const float* b = blk + size_t(jp) * kc_packed * kNr;
+      const int j0 = jp * kNr, cols = std::min(kNr, n - j0);
+      for (int i0 = 0; i0 < m; i0 += kMr) {
+        const int rows = std::min(kMr, m - i0);
+        kDirect[rows - 1](kc, a + size_t(i0) * lda + p0, lda, b, c + size_t(i0) * ldc + j0, ldc, cols, alpha, beta, first);
+      }
+    }
+  }
+}
+
+BPC_AVX512 void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums) {
+  const int full = cols / 16, rem = cols % 16;
+  const __mmask16 tail = __mmask16((1u << rem) - 1);
+  for (int r = 0; r < rows; ++r) {
+    float* xr = x + size_t(r) * ld;
+    __m512 mx = _mm512_set1_ps(-INFINITY);
+    for (int j = 0; j < full; ++j) mx = _mm512_max_ps(mx, _mm512_loadu_ps(xr + 16 * j));
+    if (rem) mx = _mm512_max_ps(mx, _mm512_mask_loadu_ps(_mm512_set1_ps(-INFINITY), tail, xr + 16 * full));
+    const float m = _mm512_reduce_max_ps(mx);
+    const __m512 vm = _mm512_set1_ps(m);
+    __m512 acc = _mm512_setzero_ps();
+    for (int j = 0; j < full; ++j) {
+      const __m512 e = exp16(_mm512_sub_ps(_mm512_loadu_ps(xr + 16 * j), vm));
+      _mm512_storeu_ps(xr + 16 * j, e);
+      acc = _mm512_add_ps(acc, e);
+    }
+    if (rem) {
+      const __m512 e = _mm512_maskz_mov_ps(tail, exp16(_mm512_sub_ps(_mm512_maskz_loadu_ps(tail, xr + 16 * full), vm)));
+      _mm512_mask_storeu_ps(xr + 16 * full, tail, e);
+      acc = _mm512_add_ps(acc, e);
+    }
+    // the 16 lane sums added in lane order: a fixed order, bit-reproducible
+    alignas(64) float lane[16];
+    _mm512_store_ps(lane, acc);
+    float s = 0.f;
+    for (float v : lane) s += v;
+    sums[r] = s;
+  }
+}
 
 bool avx512_gemm_available() {
   static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
@@ -172,11 +304,11 @@ void avx512_gemm(const Gemm& g) {
   const int panels = (g.n + kNr - 1) / kNr;
   const int mblocks = (g.m + kMb - 1) / kMb;
   const bool parallel = !omp_in_parallel() && omp_get_max_threads() > 1 && size_t(g.m) * g.n * g.k >= (1u << 21);
-  if (g.k == 0) {  // C = beta * C
+  if (g.k == 0) {  // C = beta * C (+ bias)
     for (int i = 0; i < g.m; ++i)
       for (int j = 0; j < g.n; ++j) {
         float& c = g.c[size_t(i) * g.ldc + j];
-        c = g.beta == 0.f ? 0.f : g.beta * c;
+        c = (g.beta == 0.f ? 0.f : g.beta * c) + (g.bias ? g.bias[j] : 0.f);
       }
     return;
   }
@@ -190,20 +322,26 @@ void avx512_gemm(const Gemm& g) {
     }
     return;
   }
+  // B packed whole (every K block), shared; then each task takes a block of
+  // rows through all K blocks: one barrier per product.
   std::lock_guard<std::mutex> lock(g_pack_b_mutex);  // one parallel product at a time owns g_pack_b
-  float* bp = g_pack_b.get(size_t(panels) * kKc * kNr);
+  const int kblocks = (g.k + kKc - 1) / kKc;
+  float* bp = g_pack_b.get(packed_b_floats(g.n, g.k));
 #pragma omp parallel
   {
-    float* ap = t_pack_a.get(size_t(kMb) * kKc);
-    for (int p0 = 0; p0 < g.k; p0 += kKc) {
-      const int kc = std::min(kKc, g.k - p0);
 #pragma omp for schedule(static)
-      for (int jp = 0; jp < panels; ++jp) pack_b_panel(g.b, g.ldb, g.trans_b, g.n, jp * kNr, p0, kc, bp + size_t(jp) * kc * kNr);
-      // (implicit barrier: B packed)
-#pragma omp for schedule(dynamic, 1)
-      for (int mb = 0; mb < mblocks; ++mb) rows_block(g, mb * kMb, std::min(kMb, g.m - mb * kMb), p0, kc, bp, ap);
-      // (implicit barrier: this K block done before B is repacked)
+    for (int pi = 0; pi < kblocks * panels; ++pi) {
+      const int p0 = (pi / panels) * kKc, jp = pi % panels;
+      const int kc = std::min(kKc, g.k - p0);
+      pack_b_panel(g.b, g.ldb, g.trans_b, g.n, jp * kNr, p0, kc, bp + size_t(p0) * panels * kNr + size_t(jp) * kc * kNr);
     }
+    // (implicit barrier: B packed)
+    float* ap = t_pack_a.get(size_t(kMb) * kKc);
+#pragma omp for schedule(dynamic, 1)
+    for (int mb = 0; mb < mblocks; ++mb)
+      for (int p0 = 0; p0 < g.k; p0 += kKc)
+        rows_block(g, mb * kMb, std::min(kMb, g.m - mb * kMb), p0, std::min(kKc, g.k - p0),
+                   bp + size_t(p0) * panels * kNr, ap);
   }
 }
 

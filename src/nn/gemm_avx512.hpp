@@ -1,6 +1,8 @@
 #pragma once
 // Internal: the AVX-512 single-precision product behind nn::gemm (row-major,
-// C = alpha * op(A) * op(B) + beta * C). See gemm_avx512.cpp.
+// C = alpha * op(A) * op(B) + beta * C [+ bias]). See gemm_avx512.cpp.
+#include <cstddef>
+
 namespace bpc::nn::detail {
 
 struct Gemm {
@@ -14,11 +16,29 @@ struct Gemm {
   float beta = 0.f;
   float* c = nullptr;
   int ldc = 0;
+  const float* bias = nullptr;  // optional [n]: C = alpha * AB + beta * C + bias
 };
 
 // True where the CPU has AVX-512 F/BW/DQ/VL (and BLENDEDPC_GEMM is unset:
 // BLENDEDPC_GEMM=blas selects the BLAS path, for comparisons).
 bool avx512_gemm_available();
+
+// B packed for repeated products (attention's keys and values): op(B) [k, n].
+struct PackedB {
+  const float* data = nullptr;
+  int n = 0, k = 0;
+};
+std::size_t packed_b_floats(int n, int k);
+void pack_b(bool trans_b, int n, int k, const float* b, int ldb, float* dst);  // on the calling thread
+
+// C[m, n] = alpha * A[m, k] * op(B)[:k, :n] + beta * C, A row-major in place
+// (row stride lda), on the calling thread; k <= bp.k and n <= bp.n.
+void gemm_prepacked(int m, int n, int k, float alpha, const float* a, int lda, const PackedB& bp, float beta,
+                    float* c, int ldc);
+
+// Row-wise x <- exp(x - max(x)) and sums[r] = sum of row r (lanes in a fixed
+// order); -inf entries give 0. The caller divides by the sum.
+void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums);
 
 // Runs on the OpenMP threads when called outside a parallel region, on the
 // calling thread inside one.

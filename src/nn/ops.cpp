@@ -81,6 +81,12 @@ Linear Linear::rows(int row0, int nrows) const {
 void Linear::forward(const float* x, int nrows, float* y, bool accumulate, int ldx, int ldy) const {
   if (!ldx) ldx = in;
   if (!ldy) ldy = out;
+  if (nrows == 0) return;
+  if (detail::avx512_gemm_available()) {  // the bias is added in the kernel: y is written once
+    detail::Gemm g{false, true, nrows, out, in, 1.f, x, ldx, weight, in, accumulate ? 1.f : 0.f, y, ldy, bias};
+    detail::avx512_gemm(g);
+    return;
+  }
   if (bias) {
     if (accumulate) {
       for (int r = 0; r < nrows; ++r) {
@@ -109,6 +115,8 @@ LayerNorm LayerNorm::load(const weights::SafeTensorsFile& f, const std::string& 
 void LayerNorm::forward(const float* x, int rows, float* y, int ldx, int ldy) const {
   if (!ldx) ldx = dim;
   if (!ldy) ldy = dim;
+  // Rows are independent: the same result on any number of threads.
+#pragma omp parallel for schedule(static) if (rows >= 64 && !omp_in_parallel())
   for (int r = 0; r < rows; ++r) {
     const float* xr = x + size_t(r) * ldx;
     float* yr = y + size_t(r) * ldy;
@@ -154,8 +162,15 @@ void for_chunks(float* x, size_t n, F&& f) {
 
 void gelu_erf(float* x, size_t n) {
   // Eigen's vectorised erf (a rational fit, a couple of ulp): scalar std::erf
-  // cost ~8 % of an Inpaint-E forward.
-  for_chunks(x, n, [](Chunk& a) { a = 0.5f * a * (1.f + (a * float(M_SQRT1_2)).erf()); });
+  // cost ~8 % of an Inpaint-E forward. Pieces of 16 Ki elements on the threads
+  // (elementwise, so the same result on any number of threads).
+  constexpr size_t kPiece = 16384;
+  const long pieces = long((n + kPiece - 1) / kPiece);
+#pragma omp parallel for schedule(static) if (pieces > 1 && !omp_in_parallel())
+  for (long i = 0; i < pieces; ++i) {
+    const size_t b = size_t(i) * kPiece;
+    for_chunks(x + b, std::min(kPiece, n - b), [](Chunk& a) { a = 0.5f * a * (1.f + (a * float(M_SQRT1_2)).erf()); });
+  }
 }
 
 void quick_gelu(float* x, size_t n) {

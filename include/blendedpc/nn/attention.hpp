@@ -34,6 +34,8 @@ struct AttentionSpec {
 // grows on first use, then reused.
 struct AttentionScratch {
   std::vector<float> scores;  // [threads, block, T]
+  std::vector<float> packed;  // AVX-512 path: every head's keys and values, packed
+  std::vector<float> sums;    // AVX-512 path: [threads, block] softmax denominators
   int slots = 0;
   std::size_t slot_size = 0;
   void reserve(int block, int t);
