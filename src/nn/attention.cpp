@@ -5,6 +5,7 @@
 
 #include "blendedpc/nn/ops.hpp"
 #include "gemm_avx512.hpp"
+#include "gemm_bf16.hpp"
 
 #include <omp.h>
 
@@ -39,7 +40,10 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
   const float scale = 1.f / std::sqrt(float(dh));
   const int block = std::min(kQueryBlockAvx, std::max(tq, 1));
   scratch.reserve(block, t);
-  const size_t kfl = packed_b_floats(t, dh), vfl = packed_b_floats(dh, t);
+  const bool bf16 = precision() == Precision::BF16;
+  // per head: packed K then packed V, in floats (bf16: two elements a float)
+  const size_t kfl = bf16 ? (bf16_packed_elems(t, dh) + 1) / 2 : packed_b_floats(t, dh);
+  const size_t vfl = bf16 ? (bf16_packed_elems(dh, t) + 1) / 2 : packed_b_floats(dh, t);
   const size_t per_head = kfl + vfl;
   if (scratch.packed.size() < per_head * heads) scratch.packed.resize(per_head * heads);
   if (scratch.sums.size() < size_t(scratch.slots) * block) scratch.sums.resize(size_t(scratch.slots) * block);
@@ -48,8 +52,14 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
   auto pack_head = [&](int h) {
     int ko, vo;
     task_offsets(spec, h, ko, vo);
-    pack_b(true, t, dh, qkv + ko, ld, packed + per_head * h);           // op(B) = K^T [dh, t]
-    pack_b(false, dh, t, qkv + vo, ld, packed + per_head * h + kfl);    // op(B) = V [t, dh]
+    float* kp = packed + per_head * h;
+    if (bf16) {
+      bf16_pack_b(true, t, dh, qkv + ko, ld, reinterpret_cast<uint16_t*>(kp));
+      bf16_pack_b(false, dh, t, qkv + vo, ld, reinterpret_cast<uint16_t*>(kp + kfl));
+      return;
+    }
+    pack_b(true, t, dh, qkv + ko, ld, kp);           // op(B) = K^T [dh, t]
+    pack_b(false, dh, t, qkv + vo, ld, kp + kfl);    // op(B) = V [t, dh]
   };
   const int nblocks = (tq + block - 1) / block;
   const int tasks = heads * nblocks;
@@ -63,7 +73,12 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
     float* s = scratch.scores.data() + size_t(slot) * scratch.slot_size;
     float* sums = scratch.sums.data() + size_t(slot) * block;
     const PackedB kb{packed + per_head * h, t, dh}, vb{packed + per_head * h + kfl, dh, t};
-    gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
+    const uint16_t* kh = reinterpret_cast<const uint16_t*>(packed + per_head * h);
+    const uint16_t* vh = reinterpret_cast<const uint16_t*>(packed + per_head * h + kfl);
+    if (bf16)
+      bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kh, 0.f, s, nk);
+    else
+      gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
     for (int r = 0; r < nb; ++r) {
       float* sr = s + size_t(r) * nk;
       if (key_log_weight)
@@ -73,7 +88,10 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
     }
     exp_rows_unnormalised(s, nb, nk, nk, sums);
     float* o = out + size_t(b0) * ldo + h * dh;
-    gemm_prepacked(nb, dh, nk, 1.f, s, nk, vb, 0.f, o, ldo);
+    if (bf16)
+      bf16_gemm_prepacked(nb, dh, nk, dh, t, 1.f, s, nk, vh, 0.f, o, ldo);
+    else
+      gemm_prepacked(nb, dh, nk, 1.f, s, nk, vb, 0.f, o, ldo);
     for (int r = 0; r < nb; ++r) {
       const float inv = 1.f / sums[r];
       float* orow = o + size_t(r) * ldo;

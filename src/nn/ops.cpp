@@ -7,11 +7,13 @@
 #include <unsupported/Eigen/SpecialFunctions>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 
 #include "blendedpc/core/error.hpp"
 #include "gemm_avx512.hpp"
+#include "gemm_bf16.hpp"
 
 namespace bpc::nn {
 
@@ -20,6 +22,16 @@ namespace bpc::nn {
 constexpr int kGemmRowChunk = 256;
 
 extern "C" char* openblas_get_corename(void);
+
+namespace {
+std::atomic<Precision> g_precision{Precision::F32};
+}
+
+void set_precision(Precision p) {
+  g_precision = p == Precision::BF16 && detail::bf16_gemm_available() ? Precision::BF16 : Precision::F32;
+}
+Precision precision() { return g_precision.load(std::memory_order_relaxed); }
+const char* precision_name(Precision p) { return p == Precision::BF16 ? "bf16" : "fp32"; }
 
 std::string gemm_backend() {
   if (detail::avx512_gemm_available()) return "avx512";
@@ -82,6 +94,10 @@ void Linear::forward(const float* x, int nrows, float* y, bool accumulate, int l
   if (!ldx) ldx = in;
   if (!ldy) ldy = out;
   if (nrows == 0) return;
+  if (precision() == Precision::BF16) {
+    detail::bf16_linear(nrows, out, in, x, ldx, weight, bias, accumulate ? 1.f : 0.f, y, ldy);
+    return;
+  }
   if (detail::avx512_gemm_available()) {  // the bias is added in the kernel: y is written once
     detail::Gemm g{false, true, nrows, out, in, 1.f, x, ldx, weight, in, accumulate ? 1.f : 0.f, y, ldy, bias};
     detail::avx512_gemm(g);

@@ -1,6 +1,8 @@
 // Kernel tests against direct double-precision loops written from the
 // definitions (independent of the blocked/BLAS code paths), plus properties.
 #include <cmath>
+#include <cstring>
+#include <array>
 #include <cstdio>
 #include <random>
 #include <vector>
@@ -258,4 +260,83 @@ TEST(Gemm, InsideAParallelRegionEqualsOutside) {
   }
   bpc::set_num_threads(0);
   EXPECT_EQ(inside, outside);
+}
+
+namespace {
+float round_bf16(float f) {  // round to nearest even, as the kernel packs
+  uint32_t u;
+  std::memcpy(&u, &f, 4);
+  u += 0x7fffu + ((u >> 16) & 1u);
+  u &= 0xffff0000u;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+struct PrecisionGuard {
+  explicit PrecisionGuard(Precision p) { set_precision(p); }
+  ~PrecisionGuard() { set_precision(Precision::F32); }
+};
+}  // namespace
+
+// The fast profile's Linear: exactly the product of the bf16-rounded operands
+// (computed here in double), up to fp32 accumulation; odd K, tails, bias, accumulate.
+TEST(Bf16, LinearIsTheProductOfRoundedOperands) {
+  PrecisionGuard g(Precision::BF16);
+  if (precision() != Precision::BF16) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  for (auto [rows, in, out] : {std::array<int, 3>{1, 3, 5}, {37, 301, 70}, {260, 512, 96}, {700, 33, 130}}) {
+    auto w = randv(size_t(out) * in, 81 + in), b = randv(size_t(out), 82), x = randv(size_t(rows) * in, 83 + out);
+    Linear lin;
+    lin.in = in;
+    lin.out = out;
+    lin.weight = w.data();
+    lin.bias = b.data();
+    for (bool acc : {false, true}) {
+      std::vector<float> y = randv(size_t(rows) * out, 84), y0 = y;
+      lin.forward(x.data(), rows, y.data(), acc);
+      double worst = 0;
+      for (int r = 0; r < rows; ++r)
+        for (int o = 0; o < out; ++o) {
+          double s = 0, mag = 0;
+          for (int i = 0; i < in; ++i) {
+            double p = double(round_bf16(x[size_t(r) * in + i])) * round_bf16(w[size_t(o) * in + i]);
+            s += p;
+            mag += std::fabs(p);
+          }
+          const double ref = s + b[size_t(o)] + (acc ? y0[size_t(r) * out + o] : 0.0);
+          worst = std::max(worst, std::fabs(y[size_t(r) * out + o] - ref) / (1e-30 + mag + std::fabs(ref)));
+        }
+      EXPECT_LT(worst, 4e-6 * std::sqrt(double(in))) << rows << "x" << in << "x" << out << " acc " << acc;
+    }
+  }
+}
+
+// bf16 attention against the fp32 definition: the deviation bf16 rounding
+// allows (scores and weights rounded to 8 bits), and bit-identical for any
+// thread count.
+TEST(Bf16, AttentionIsCloseToDefinitionAndThreadInvariant) {
+  PrecisionGuard g(Precision::BF16);
+  if (precision() != Precision::BF16) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  for (bool causal : {false, true}) {
+    AttentionSpec sp{64, 4, causal ? QkvLayout::Split : QkvLayout::PerHeadFused, causal};
+    const int t = 301;
+    auto qkv = randv(size_t(t) * 192, 91);
+    auto ref = naive_attention(sp, qkv, t, nullptr);
+    std::vector<std::vector<float>> outs;
+    for (int threads : {1, 2, 3}) {
+      bpc::set_num_threads(threads);
+      std::vector<float> out(size_t(t) * 64);
+      AttentionScratch s;
+      attention(sp, qkv.data(), t, out.data(), s);
+      outs.push_back(out);
+    }
+    bpc::set_num_threads(0);
+    double worst = 0, mx = 0;
+    for (size_t i = 0; i < ref.size(); ++i) {
+      worst = std::max(worst, double(std::fabs(outs[0][i] - ref[i])));
+      mx = std::max(mx, double(std::fabs(ref[i])));
+    }
+    std::printf("[ bf16 ] attention causal=%d max|d| = %.3e (max|ref| %.3f)\n", int(causal), worst, mx);
+    EXPECT_LT(worst, 3e-2 * std::max(1.0, mx));
+    EXPECT_EQ(outs[0], outs[1]);
+    EXPECT_EQ(outs[0], outs[2]);
+  }
 }

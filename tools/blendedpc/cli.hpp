@@ -11,6 +11,7 @@ namespace bpc::cli {
 struct Context {
   int threads = 0;      // --threads (0 = all cores)
   bool quiet = false;   // --quiet
+  std::string precision = "fp32";  // --precision fp32 | bf16
   std::function<int()> run;  // set by the chosen subcommand
   bool progress() const;     // show progress (terminal, not --quiet)
 };
@@ -18,7 +19,7 @@ struct Context {
 // The models directory: --models DIR, else $BLENDEDPC_MODELS, else the bundled data/models.
 std::string models_dir(const std::string& flag);
 
-// Adds the global flags (--threads, --quiet) to a subcommand too, so they may
+// Adds the global flags (--threads, --quiet, --precision) to a subcommand too, so they may
 // follow the subcommand name.
 void add_common_flags(CLI::App* sub, Context& ctx);
 

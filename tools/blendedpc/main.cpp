@@ -6,6 +6,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/progress.hpp"
 #include "blendedpc/core/threads.hpp"
+#include "blendedpc/nn/ops.hpp"
 #include "cli.hpp"
 
 namespace bpc::cli {
@@ -18,9 +19,16 @@ std::string models_dir(const std::string& flag) {
   return BLENDEDPC_DATA_DIR "/models";
 }
 
+namespace {
+const char* kPrecisionHelp =
+    "Transformer products: fp32 (full fidelity) or bf16 (bfloat16 operands, fp32 accumulation; "
+    "AVX512-BF16 CPUs, else fp32)";
+}
+
 void add_common_flags(CLI::App* sub, Context& ctx) {
   sub->add_option("--threads", ctx.threads, "Worker threads (0 = all cores)");
   sub->add_flag("--quiet,-q", ctx.quiet, "No progress output");
+  sub->add_option("--precision", ctx.precision, kPrecisionHelp)->check(CLI::IsMember({"fp32", "bf16"}));
 }
 
 void print_error(const std::string& msg) { std::fprintf(stderr, "blendedpc: error: %s\n", msg.c_str()); }
@@ -42,6 +50,7 @@ int main(int argc, char** argv) {
   Context ctx;
   app.add_option("--threads", ctx.threads, "Worker threads (0 = all cores)");
   app.add_flag("--quiet,-q", ctx.quiet, "No progress output");
+  app.add_option("--precision", ctx.precision, kPrecisionHelp)->check(CLI::IsMember({"fp32", "bf16"}));
   register_edit(app, ctx);
   register_segment(app, ctx);
   register_metrics(app, ctx);
@@ -63,6 +72,7 @@ int main(int argc, char** argv) {
   }
   try {
     bpc::set_num_threads(ctx.threads);
+    bpc::nn::set_precision(ctx.precision == "bf16" ? bpc::nn::Precision::BF16 : bpc::nn::Precision::F32);
     if (!ctx.run) {
       print_error("no subcommand");
       return 2;

@@ -19,6 +19,15 @@ namespace bpc::nn {
 void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc);
 
+// Precision of the transformer products (Linear layers and attention).
+// F32: full fidelity, the default. BF16 (the fast profile): operands rounded
+// to bfloat16, products accumulated in fp32 (AVX512-BF16; elsewhere it falls
+// back to F32). Set once at start-up, before any model runs.
+enum class Precision { F32, BF16 };
+void set_precision(Precision p);
+Precision precision();            // what is in effect (BF16 only where the CPU has it)
+const char* precision_name(Precision p);
+
 // Which product nn::gemm runs here: "avx512" or "openblas-<core>".
 std::string gemm_backend();
 
