@@ -1,5 +1,7 @@
 #include "blendedpc/edit/pipeline.hpp"
 
+#include "blendedpc/nn/ops.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -371,6 +373,7 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
     meta["steps"] = opt.edit.steps;
     meta["upsample_steps"] = opt.edit.upsample ? opt.edit.upsample_steps : 0;
     meta["guidance_scale"] = opt.edit.guidance_scale;
+    meta["precision"] = nn::precision_name(nn::precision());
     meta["mode"] = mode_name(opt.edit.mode);
     if (opt.edit.mode == EditMode::repaint)
       meta["repaint"] = {{"jump", opt.edit.repaint_jump}, {"resample", opt.edit.repaint_resample}};

@@ -87,6 +87,27 @@ TEST(EditCli, GeneratedChairWithLabelsWritesEveryOutput) {
     EXPECT_EQ(e.path().string().find(".partial-"), std::string::npos) << e.path();
 }
 
+// --profile fast: bf16 products where the CPU has AVX512-BF16 (else fp32), 32
+// upsampler steps unless given; explicit flags win; metadata says what ran.
+TEST(EditCli, FastProfileSetsItsKnobsAndExplicitFlagsWin) {
+  bpc::testing::ScratchDir dir("fast");
+  write_generated_chair(dir / "chair.ply", dir / "labels.txt");
+  const std::string base = "--part leg --labels " + (dir / "labels.txt").string() + " --steps 6 --t-r 2 --profile fast";
+  std::string out;
+  ASSERT_EQ(run_command(edit_cmd(dir / "chair.ply", dir / "a", base), &out), 0) << out;
+  auto meta = nlohmann::json::parse(bpc::read_file_text(dir / "a" / "metadata.json"));
+  EXPECT_EQ(meta["upsample_steps"].get<int>(), 32);
+  EXPECT_EQ(meta["steps"].get<int>(), 6);
+  const bool bf16 = __builtin_cpu_supports("avx512bf16");
+  EXPECT_EQ(meta["precision"], bf16 ? "bf16" : "fp32");
+  ASSERT_EQ(run_command(edit_cmd(dir / "chair.ply", dir / "b", base + " --precision fp32 --upsample-steps 4"), &out), 0)
+      << out;
+  meta = nlohmann::json::parse(bpc::read_file_text(dir / "b" / "metadata.json"));
+  EXPECT_EQ(meta["upsample_steps"].get<int>(), 4);
+  EXPECT_EQ(meta["precision"], "fp32");
+  EXPECT_NE(run_command(edit_cmd(dir / "chair.ply", dir / "c", base + " --profile turbo"), &out), 0);
+}
+
 // The real mesh, full default settings (64 + 64 steps), segmentation by the tiny PointNet.
 TEST(EditCli, RealChairMeshDefaultsKeptPointsFollowTheCopyAndRunsAreReproducible) {
   if (!fs::exists(sweethome_chair())) GTEST_SKIP() << "realdata absent";

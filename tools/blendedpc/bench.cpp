@@ -14,7 +14,9 @@
 #include "blendedpc/core/threads.hpp"
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/edit/blended.hpp"
+#include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/progress.hpp"
@@ -30,7 +32,36 @@ struct BenchOptions {
   int steps = 64;     // with --edit: Heun steps actually run per stage (fewer: extrapolated)
   int repeats = 2;    // timed runs per forward (best is reported)
   bool skip_upsampler = false;
+  bool deviation = false;  // run each fast knob on a mid-size model and measure its deviation
+  int dev_width = 256, dev_layers = 4, dev_heads = 4;
 };
+
+// Max relative deviation of b from a: max|a - b| / max|a|.
+double rel_dev(const std::vector<float>& a, const std::vector<float>& b) {
+  double d = 0, m = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    d = std::max(d, double(std::fabs(a[i] - b[i])));
+    m = std::max(m, double(std::fabs(a[i])));
+  }
+  return d / std::max(m, 1e-30);
+}
+
+struct Knob {
+  const char* name;
+  nn::Precision precision;
+  int steps, t_r, upsample_steps;
+};
+// The fast profile's knobs, each alone, then together (edit --profile fast).
+const Knob kKnobs[] = {
+    {"full fidelity (fp32, 64 + 64 steps)", nn::Precision::F32, 64, 20, 64},
+    {"bf16 products", nn::Precision::BF16, 64, 20, 64},
+    {"upsampler 32 steps", nn::Precision::F32, 64, 20, 32},
+    {"base 32 steps (t_r 10)", nn::Precision::F32, 32, 10, 64},
+    {"--profile fast (bf16 + upsampler 32)", nn::Precision::BF16, 64, 20, 32},
+};
+
+int64_t base_calls(const Knob& k) { return (2 * k.steps - 1) + (2 * k.t_r - 1); }
+int64_t up_calls(const Knob& k) { return 2 * k.upsample_steps - 1; }
 
 double now_s() {
   using namespace std::chrono;
@@ -133,7 +164,7 @@ int run_bench(const BenchOptions& o) {
                 f_unc / 1e9, f_unc / t_uncached / 1e9);
   }
 
-  double t_up = 0, f_up = 0, f_up_upstream = 0;
+  double t_up = 0, f_up = 0, f_up_upstream = 0, t_up16_out = 0, dev_up16_out = 0;
   model::UpsamplerConfig ucfg = model::upsampler_config(512, 12, 8, 3072, 1024);
   if (!o.skip_upsampler) {
     model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
@@ -142,6 +173,19 @@ int run_bench(const BenchOptions& o) {
     fill(low, 4, 0.f, 0.4f);
     std::vector<int> ut = {500};
     t_up = best_time(std::max(1, o.repeats - 1), [&] { up.forward(ux, ut, low, uout); });
+    {
+      const nn::Precision keep = nn::precision();
+      nn::set_precision(nn::Precision::BF16);
+      if (nn::precision() == nn::Precision::BF16) {
+        nn::set_precision(nn::Precision::F32);
+        std::vector<float> ref(uout.size()), out16(uout.size());
+        up.forward(ux, ut, low, ref);
+        nn::set_precision(nn::Precision::BF16);
+        t_up16_out = best_time(std::max(1, o.repeats - 1), [&] { up.forward(ux, ut, low, out16); });
+        dev_up16_out = rel_dev(ref, out16);
+      }
+      nn::set_precision(keep);
+    }
     f_up = up.forward_flops(1);
     f_up_upstream = up.upstream_forward_flops(1);
     if (!o.json)
@@ -150,6 +194,46 @@ int run_bench(const BenchOptions& o) {
                   ucfg.tokens(), ucfg.collapsed_tokens(), t_up, f_up / 1e9, f_up_upstream / 1e9, f_up / t_up / 1e9,
                   100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
   }
+  // ---- attention alone: 64-wide heads over the upsampler's 4098 computed tokens
+  double t_att = 0, f_att = 0;
+  {
+    const int at = ucfg.collapsed_tokens(), aw = 512;
+    nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
+    std::vector<float> qkv(size_t(at) * 3 * aw), aout(size_t(at) * aw);
+    fill(qkv, 7, -1.f, 1.f);
+    nn::AttentionScratch sc;
+    t_att = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
+    f_att = 4.0 * at * double(at) * aw;
+    if (!o.json)
+      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm), target >= 70 %%\n", at,
+                  t_att, f_att / t_att / 1e9, 100 * f_att / t_att / 1e9 / sgemm);
+  }
+
+  // ---- the same forwards with bf16 products (the fast profile), and how far they move
+  const nn::Precision user_precision = nn::precision();
+  nn::set_precision(nn::Precision::BF16);
+  const bool have_bf16 = nn::precision() == nn::Precision::BF16;
+  double t_cfg16 = 0, t_up16 = 0, dev_cfg16 = 0, dev_up16 = 0;
+  if (have_bf16) {
+    std::vector<float> ref = out;
+    nn::set_precision(nn::Precision::F32);
+    inpaint.forward(x, t, emb, cache, shared, ref);
+    nn::set_precision(nn::Precision::BF16);
+    std::vector<float> out16(out.size());
+    t_cfg16 = best_time(o.repeats, [&] { inpaint.forward(x, t, emb, cache, shared, out16); });
+    dev_cfg16 = rel_dev(ref, out16);
+    t_up16 = t_up16_out;
+    dev_up16 = dev_up16_out;
+    if (!o.json) {
+      std::printf("bf16 products: Inpaint-E CFG-pair forward %.3f s (%.2fx fp32), output deviation %.2e of max|fp32|\n",
+                  t_cfg16, t_cfg / t_cfg16, dev_cfg16);
+      if (t_up16 > 0)
+        std::printf("bf16 products: upsampler forward %.3f s (%.2fx fp32), output deviation %.2e of max|fp32|\n", t_up16,
+                    t_up / t_up16, dev_up16);
+    }
+  }
+  nn::set_precision(user_precision);
+
   // ---- the edit: copy pass (2n-1 calls), edit pass from tau = n - t_r, upsampler (2n-1 calls)
   constexpr int kSteps = 64, kTr = 20;
   const int64_t full_base_calls = (2 * kSteps - 1) + (2 * kTr - 1);  // 127 + 39
@@ -157,6 +241,12 @@ int run_bench(const BenchOptions& o) {
   const double floor_flop = double(full_base_calls) * f_cfg + double(full_up_calls) * f_up;
   double edit_s = 0, edit_base_call_s = 0, edit_up_call_s = 0, edit_measured_s = 0;
   int edit_steps = 0;
+  std::vector<std::pair<std::string, double>> knob_seconds;
+  struct KnobDeviation {
+    std::string name;
+    double seconds, max_disp, max_disp_edited, max_disp_kept, chamfer, chamfer_edited, chamfer_kept;
+  };
+  std::vector<KnobDeviation> deviations;
   if (o.edit) {
     if (o.skip_upsampler) throw InputError("--edit", "needs the upsampler (drop --no-upsampler)");
     model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
@@ -173,16 +263,26 @@ int run_bench(const BenchOptions& o) {
     eo.steps = edit_steps;
     eo.upsample_steps = edit_steps;
     eo.t_r = std::max(1, int(std::lround(double(kTr) * edit_steps / kSteps)));
-    diffusion::SeededNoise noise(0);
     ProgressBar bar(!o.json);
-    double t0 = now_s();
-    edit::EditResult r = edit::run_edit({&inpaint, &up}, in, eo, noise, bar.callback());
-    edit_measured_s = now_s() - t0;
-    edit_base_call_s = (r.seconds_copy + r.seconds_edit) / double(r.base_calls);
-    edit_up_call_s = r.seconds_upsample / double(r.upsampler_calls);
+    // Per-call times from a short measured edit, in each precision.
+    auto measure = [&](nn::Precision p, double& base_s, double& up_s) {
+      const nn::Precision keep = nn::precision();
+      nn::set_precision(p);
+      diffusion::SeededNoise noise(0);
+      double t0 = now_s();
+      edit::EditResult r = edit::run_edit({&inpaint, &up}, in, eo, noise, bar.callback());
+      const double total = now_s() - t0;
+      base_s = (r.seconds_copy + r.seconds_edit) / double(r.base_calls);
+      up_s = r.seconds_upsample / double(r.upsampler_calls);
+      nn::set_precision(keep);
+      return total;
+    };
+    edit_measured_s = measure(nn::Precision::F32, edit_base_call_s, edit_up_call_s);
     edit_s = edit_steps == kSteps && eo.t_r == kTr
                  ? edit_measured_s
                  : edit_base_call_s * double(full_base_calls) + edit_up_call_s * double(full_up_calls);
+    double base16 = edit_base_call_s, up16 = edit_up_call_s;
+    if (have_bf16) measure(nn::Precision::BF16, base16, up16);
     if (!o.json) {
       std::printf("edit (full size, %d steps, t_r %d: %lld Inpaint-E CFG calls + %lld upsampler calls)%s: %.1f s = %.1f min\n",
                   kSteps, kTr, (long long)full_base_calls, (long long)full_up_calls,
@@ -193,6 +293,107 @@ int run_bench(const BenchOptions& o) {
                   floor_flop / (sgemm * 1e9), edit_s / (floor_flop / (sgemm * 1e9)));
       std::printf("  official flow (copy + edit runs, both upsampled) ~3960 s: %.2fx faster; its edit run alone ~1990 s: %.2fx\n",
                   3960 / edit_s, 1990 / edit_s);
+      std::printf("  fast-profile knobs (per-call times measured in each precision; bf16 %.3f s / %.3f s per call):\n",
+                  base16, up16);
+    }
+    for (const Knob& k : kKnobs) {
+      const bool b16 = k.precision == nn::Precision::BF16;
+      if (b16 && !have_bf16) continue;
+      const double est = double(base_calls(k)) * (b16 ? base16 : edit_base_call_s) +
+                         double(up_calls(k)) * (b16 ? up16 : edit_up_call_s);
+      knob_seconds.push_back({k.name, est});
+      if (!o.json) std::printf("    %-40s %7.1f s = %5.1f min, %5.2fx the official flow\n", k.name, est, est / 60, 3960 / est);
+    }
+  }
+  // ---- deviation of each knob from full fidelity, on a mid-size model (full runs, same seed)
+  if (o.deviation) {
+    if (o.skip_upsampler) throw InputError("--deviation", "needs the upsampler (drop --no-upsampler)");
+    const model::InpaintEConfig dcfg = model::inpaint_e_config(o.dev_width, o.dev_layers, o.dev_heads, 1024, false);
+    const model::UpsamplerConfig ducfg = model::upsampler_config(o.dev_width, o.dev_layers, o.dev_heads, 3072, 1024);
+    model::InpaintE dbase = model::random_inpaint_e(dcfg, 11, 2);
+    model::Upsampler dup = model::random_upsampler(ducfg, 12, 1);
+    const int dn = dcfg.n_points;
+    edit::EditInputs in;
+    in.full_guidance.resize(size_t(6) * dn);
+    fill(in.full_guidance, 5, -0.4f, 0.4f);
+    for (int i = 3 * dn; i < 6 * dn; ++i) in.full_guidance[size_t(i)] = 0.f;
+    std::vector<char> edited(size_t(dn), 0);
+    for (int i = 0; i < dn / 4; ++i) {
+      in.part_indices.push_back(i * 4);
+      edited[size_t(i) * 4] = 1;
+    }
+    in.copy_text.assign(size_t(dcfg.clip_dim), 1.f / std::sqrt(float(dcfg.clip_dim)));
+    in.edit_text = in.copy_text;
+    in.edit_text[0] = -in.edit_text[0];
+    ProgressBar bar(!o.json);
+    std::vector<float> ref;
+    if (!o.json)
+      std::printf("deviation from full fidelity (mid-size random model W %d, L %d, H %d; full runs, seed 0; outputs "
+                  "in model units, the cloud spans about 0.8):\n", o.dev_width, o.dev_layers, o.dev_heads);
+    for (const Knob& k : kKnobs) {
+      const bool b16 = k.precision == nn::Precision::BF16;
+      if (b16 && !have_bf16) continue;
+      edit::EditOptions eo;
+      eo.steps = k.steps;
+      eo.t_r = k.t_r;
+      eo.upsample_steps = k.upsample_steps;
+      const nn::Precision keep = nn::precision();
+      nn::set_precision(k.precision);
+      diffusion::SeededNoise noise(0);
+      const double t0 = now_s();
+      edit::EditResult r = edit::run_edit({&dbase, &dup}, in, eo, noise, bar.callback());
+      const double secs = now_s() - t0;
+      nn::set_precision(keep);
+      const int P = int(r.samples.size() / 6);
+      if (ref.empty()) {
+        ref = r.samples;
+        if (!o.json) std::printf("    %-40s %6.1f s (reference)\n", k.name, secs);
+        continue;
+      }
+      // Region of each output point: base points by the mask; upsampled
+      // points by the mask of their nearest base point (reference output).
+      auto pt = [&](const std::vector<float>& v, int i) {
+        return Eigen::Vector3f(v[size_t(i)], v[size_t(P + i)], v[size_t(2 * P + i)]);
+      };
+      std::vector<char> region(static_cast<size_t>(P), 0);
+      for (int i = 0; i < P; ++i) {
+        if (i < dn) {
+          region[size_t(i)] = edited[size_t(i)];
+          continue;
+        }
+        int best = 0;
+        float bd = 1e30f;
+        for (int j = 0; j < dn; ++j) {
+          const float d = (pt(ref, i) - pt(ref, j)).squaredNorm();
+          if (d < bd) bd = d, best = j;
+        }
+        region[size_t(i)] = edited[size_t(best)];
+      }
+      double maxd[2] = {0, 0};
+      std::vector<Eigen::Vector3f> ra[2], rb[2];
+      for (int i = 0; i < P; ++i) {
+        const int g = region[size_t(i)];
+        maxd[g] = std::max(maxd[g], double((pt(ref, i) - pt(r.samples, i)).norm()));
+        ra[g].push_back(pt(ref, i));
+        rb[g].push_back(pt(r.samples, i));
+      }
+      auto cd = [](const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
+        metrics::Coords ca(Eigen::Index(a.size()), 3), cb(Eigen::Index(b.size()), 3);
+        for (size_t i = 0; i < a.size(); ++i) ca.row(Eigen::Index(i)) = a[i].transpose();
+        for (size_t i = 0; i < b.size(); ++i) cb.row(Eigen::Index(i)) = b[i].transpose();
+        return 1000.0 * metrics::chamfer_distance(ca, cb);
+      };
+      std::vector<Eigen::Vector3f> all_a = ra[0], all_b = rb[0];
+      all_a.insert(all_a.end(), ra[1].begin(), ra[1].end());
+      all_b.insert(all_b.end(), rb[1].begin(), rb[1].end());
+      KnobDeviation d{k.name, secs, std::max(maxd[0], maxd[1]), maxd[1], maxd[0], cd(all_a, all_b), cd(ra[1], rb[1]),
+                      cd(ra[0], rb[0])};
+      deviations.push_back(d);
+      if (!o.json)
+        std::printf("    %-40s %6.1f s: max displacement %.4f (edited %.4f, kept %.4f); Chamfer x1000 %.3f "
+                    "(edited %.3f, kept %.3f)\n",
+                    k.name, secs, d.max_disp, d.max_disp_edited, d.max_disp_kept, d.chamfer, d.chamfer_edited,
+                    d.chamfer_kept);
     }
   }
   const double rss = peak_rss_mib();
@@ -221,7 +422,24 @@ int run_bench(const BenchOptions& o) {
       j["fp32_floor_s"] = floor_flop / (sgemm * 1e9);
       j["edit_vs_floor"] = edit_s / (floor_flop / (sgemm * 1e9));
       j["speedup_vs_official_flow"] = 3960 / edit_s;
+      for (auto& [name, secs] : knob_seconds) j["knobs"][name] = {{"edit_s", secs}, {"speedup_vs_official_flow", 3960 / secs}};
     }
+    j["attention_s"] = t_att;
+    j["attention_gflops"] = f_att / t_att / 1e9;
+    j["attention_vs_sgemm"] = f_att / t_att / 1e9 / sgemm;
+    if (have_bf16) {
+      j["bf16_inpaint_e_cfg_forward_s"] = t_cfg16;
+      j["bf16_inpaint_e_deviation"] = dev_cfg16;
+      if (t_up16 > 0) {
+        j["bf16_upsampler_forward_s"] = t_up16;
+        j["bf16_upsampler_deviation"] = dev_up16;
+      }
+    }
+    for (auto& d : deviations)
+      j["deviation"][d.name] = {{"seconds_mid_size", d.seconds},      {"max_displacement", d.max_disp},
+                                {"max_displacement_edited", d.max_disp_edited}, {"max_displacement_kept", d.max_disp_kept},
+                                {"chamfer_x1000", d.chamfer},         {"chamfer_x1000_edited", d.chamfer_edited},
+                                {"chamfer_x1000_kept", d.chamfer_kept}};
     j["peak_rss_mib"] = rss;
     std::printf("%s\n", j.dump().c_str());
   } else {
@@ -240,6 +458,11 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->add_option("--steps", o->steps, "With --edit: steps run per stage; fewer than 64 are extrapolated")->capture_default_str();
   sub->add_option("--repeats", o->repeats, "Timed runs per forward; the best is reported")->check(CLI::PositiveNumber);
   sub->add_flag("--no-upsampler", o->skip_upsampler, "Skip the upsampler forward");
+  sub->add_flag("--deviation", o->deviation,
+                "Run each fast-profile knob through a whole edit on a mid-size model and measure its deviation");
+  sub->add_option("--dev-width", o->dev_width, "--deviation model width")->capture_default_str();
+  sub->add_option("--dev-layers", o->dev_layers, "--deviation model layers")->capture_default_str();
+  sub->add_option("--dev-heads", o->dev_heads, "--deviation model heads")->capture_default_str();
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
 }

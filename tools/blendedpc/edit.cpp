@@ -4,6 +4,7 @@
 
 #include "blendedpc/core/progress.hpp"
 #include "blendedpc/edit/pipeline.hpp"
+#include "blendedpc/nn/ops.hpp"
 #include "cli.hpp"
 
 namespace bpc::cli {
@@ -15,9 +16,21 @@ struct EditCliOptions {
   std::string models;
   int transition_step = -1;
   bool no_upsample = false;
+  std::string profile = "full";
+  bool precision_given = false, upsample_steps_given = false;
 };
 
+// --profile fast: bf16 products (unless --precision says otherwise) and 32
+// upsampler steps (unless --upsample-steps does); the base stage keeps its 64
+// steps, so the blending schedule (t_r, tau) is the paper's. Each knob's cost
+// and deviation: `blendedpc bench --edit --deviation` (README, Performance).
+constexpr int kFastUpsampleSteps = 32;
+
 int run_edit_cli(EditCliOptions& o, const Context& ctx) {
+  if (o.profile == "fast") {
+    if (!o.precision_given) nn::set_precision(nn::Precision::BF16);
+    if (!o.upsample_steps_given) o.p.edit.upsample_steps = kFastUpsampleSteps;
+  }
   o.p.models_dir = models_dir(o.models);
   o.p.edit.mode = edit::parse_mode(o.mode);
   if (o.transition_step >= 0) o.p.edit.t_r = o.p.edit.steps - o.transition_step;
@@ -66,8 +79,16 @@ void register_edit(CLI::App& app, Context& ctx) {
   sub->add_option("--obj-samples", p.obj_samples, "Points sampled from an OBJ mesh")->capture_default_str();
   sub->add_option("--copy-prompt", p.copy_prompt, "Prompt of the reconstruction pass")->capture_default_str();
   sub->add_option("--models", o->models, "Models folder (default $BLENDEDPC_MODELS, else data/models)");
+  sub->add_option("--profile", o->profile,
+                  "full (fp32, 64 + 64 steps: the official numerics) or fast (bf16 products, 32 upsampler steps)")
+      ->check(CLI::IsMember({"full", "fast"}))
+      ->capture_default_str();
   add_common_flags(sub, ctx);
-  sub->callback([&ctx, o] { ctx.run = [&ctx, o] { return run_edit_cli(*o, ctx); }; });
+  sub->callback([&ctx, o, sub, &app] {
+    o->precision_given = sub->count("--precision") + app.count("--precision") > 0;
+    o->upsample_steps_given = sub->count("--upsample-steps") > 0;
+    ctx.run = [&ctx, o] { return run_edit_cli(*o, ctx); };
+  });
 }
 
 }  // namespace bpc::cli
