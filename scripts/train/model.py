@@ -1,0 +1,521 @@
+"""PyTorch networks, diffusion objective and sampler of the demo model (issue 9).
+
+The project's own code, written from the specs; only names, shapes and formulas
+follow upstream so that the exported state_dicts load in the C++ engine:
+
+  InpaintE       Point-E base40M-textvec trunk (pointe.md §2) with BlendedPC's
+                 cross-entity control blocks (blendedpc.md A.2): per-head fused
+                 [q|k|v] attention, token-mixing zero_conv, one prepared
+                 guidance tensor shared by every block.
+  ClipText       CLIP's text tower (pointe.md §6.2): causal pre-LN blocks with a
+                 [q|k|v]-split in_proj, QuickGELU, ln_final, EOT pooling,
+                 x @ text_projection (no transpose).
+  PointNetSeg    fxia22 PointNetDenseCls(k, feature_transform=False) (blendedpc.md D.1).
+  Diffusion      cosine schedule, 1024 steps (pointe.md §5.1); the training loss
+                 of Point-E's GaussianDiffusion with mean_type epsilon,
+                 model_var_type learned_range, loss_type mse (blendedpc.md A.8):
+                 eps-MSE + the variational bound term with the mean frozen
+                 (Nichol & Dhariwal 2021, "Improved DDPM", eq. 16 and §3.1).
+  karras_sample  the Karras-Heun sampler with churn and classifier-free guidance
+                 in x0 space (pointe.md §3.3, §5.4-5.6), and BlendedPC's blended
+                 edit (blendedpc.md A.7), for the evaluation.
+"""
+import math
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+# ---------------------------------------------------------------------------------------------
+# Point-E / Inpaint-E (pointe.md §2, blendedpc.md A.2)
+
+class Mlp(nn.Module):
+    """c_fc (w -> 4w), activation, c_proj (4w -> w)."""
+
+    def __init__(self, w, quick_gelu=False):
+        super().__init__()
+        self.c_fc = nn.Linear(w, 4 * w)
+        self.c_proj = nn.Linear(4 * w, w)
+        self.quick = quick_gelu
+
+    def forward(self, x):
+        h = self.c_fc(x)
+        h = h * torch.sigmoid(1.702 * h) if self.quick else F.gelu(h)  # QuickGELU (CLIP) / exact erf GELU (Point-E)
+        return self.c_proj(h)
+
+
+def fused_attention(qkv, heads):
+    """Point-E QKVMultiheadAttention: per head the 3*dh channels are [q | k | v] (pointe.md §2.2);
+    q and k each scaled by dh^-1/4; softmax in float32; no mask."""
+    b, t, c = qkv.shape
+    dh = c // heads // 3
+    x = qkv.view(b, t, heads, 3 * dh).permute(0, 2, 1, 3)  # (b, h, t, 3dh)
+    q, k, v = x[..., :dh], x[..., dh:2 * dh], x[..., 2 * dh:]
+    s = 1.0 / math.sqrt(math.sqrt(dh))
+    w = torch.matmul(q * s, (k * s).transpose(-1, -2))
+    w = (w.float() if w.dtype in (torch.float16, torch.bfloat16) else w).softmax(dim=-1).to(qkv.dtype)
+    return torch.matmul(w, v).permute(0, 2, 1, 3).reshape(b, t, heads * dh)
+
+
+class CrossEntityAttention(nn.Module):
+    """MultiheadCrossEntityAttention (blendedpc.md A.2.4): registration order c_proj, c_kv, c_q1,
+    c_q2, zero_conv (A.2.8)."""
+
+    def __init__(self, w, tokens):
+        super().__init__()
+        self.c_proj = nn.Linear(w, w)
+        self.c_kv = nn.Linear(w, 2 * w)
+        self.c_q1 = nn.Linear(w, w)
+        self.c_q2 = nn.Linear(w, w)
+        self.zero_conv = nn.Conv1d(tokens, tokens, 1)  # Conv1d over the token axis: mixes token positions
+
+
+class CtrlBlock(nn.Module):
+    """ResidualCrossEntityAttentionBlock (A.2.3):
+    x += c_proj(attn([c_q1(ln_1 x) + ZC(c_q2(ln1_guidance g)) | c_kv(ln_1 x)])); x += mlp(ln_2 x)."""
+
+    def __init__(self, w, heads, tokens):
+        super().__init__()
+        self.heads = heads
+        self.attn = CrossEntityAttention(w, tokens)
+        self.ln_1 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_2 = nn.LayerNorm(w)
+        self.ln1_guidance = nn.LayerNorm(w)
+
+    def forward(self, x, g):
+        a = self.ln_1(x)
+        q = self.attn.c_q1(a) + self.attn.zero_conv(self.attn.c_q2(self.ln1_guidance(g)))
+        qkv = torch.cat([q, self.attn.c_kv(a)], dim=-1)
+        x = x + self.attn.c_proj(fused_attention(qkv, self.heads))
+        return x + self.mlp(self.ln_2(x))
+
+
+class Backbone(nn.Module):
+    def __init__(self, w, layers, heads, tokens):
+        super().__init__()
+        # Only the control blocks: the engine treats backbone.resblocks.* as optional
+        # (never executed by Inpaint-E, spec A.2.2), and a from-scratch model has none.
+        self.ctrl_resblocks = nn.ModuleList([CtrlBlock(w, heads, tokens) for _ in range(layers)])
+
+
+def timestep_embedding(t, dim):
+    """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half) (pointe.md §2.4)."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(10000) * torch.arange(half, dtype=torch.float32, device=t.device) / half)
+    a = t[:, None].float() * freqs[None]
+    return torch.cat([torch.cos(a), torch.sin(a)], dim=-1)
+
+
+class InpaintE(nn.Module):
+    """x [B,6,N] (scaled noisy sample), t [B] int, emb [B,D] (L2-normalised text vector or
+    zeros), guidance [B,6,N] (UNSCALED encode() layout) -> [B,12,N] (eps 0..5, v 6..11)."""
+
+    def __init__(self, width=128, layers=4, heads=4, n_points=256, clip_dim=768, init_scale=0.25,
+                 zero_conv_init="identity"):
+        super().__init__()
+        self.cfg = dict(width=width, layers=layers, heads=heads, n_points=n_points, clip_dim=clip_dim)
+        self.w, self.heads, self.n_points, self.clip_dim = width, heads, n_points, clip_dim
+        self.time_embed = Mlp(width)
+        self.ln_pre = nn.LayerNorm(width)
+        self.backbone = Backbone(width, layers, heads, n_points + 2)
+        self.ln_post = nn.LayerNorm(width)
+        self.input_proj = nn.Linear(6, width)
+        self.output_proj = nn.Linear(width, 12)
+        self.clip_embed = nn.Linear(clip_dim, width)
+        self._init(init_scale, zero_conv_init)
+
+    def _init(self, init_scale, zero_conv_init):
+        # Point-E init_linear: N(0, init_scale * sqrt(1/width)), zero bias; output_proj zero
+        # (pointe.md §1 notes). zero_conv: upstream starts it at 0 because it fine-tunes a
+        # pretrained Point-E (A.2.4); from scratch the identity (guidance token i -> token i)
+        # gives the index correspondence the blending relies on (A.7.2) from the first step.
+        std = init_scale * math.sqrt(1.0 / self.w)
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.normal_(m.weight, std=std)
+                nn.init.zeros_(m.bias)
+        nn.init.zeros_(self.output_proj.weight)
+        nn.init.zeros_(self.output_proj.bias)
+        for b in self.backbone.ctrl_resblocks:
+            zc = b.attn.zero_conv
+            nn.init.zeros_(zc.bias)
+            with torch.no_grad():
+                zc.weight.zero_()
+                if zero_conv_init == "identity":
+                    zc.weight[:, :, 0].copy_(torch.eye(zc.weight.shape[0]))
+
+    def tokens(self, v, ce, te):
+        # [clip token, time token, input_proj(points)] then ln_pre (pointe.md §2.5-2.6; A.2.5)
+        return self.ln_pre(torch.cat([ce[:, None], te[:, None], self.input_proj(v.transpose(1, 2))], dim=1))
+
+    def forward(self, x, t, emb, guidance):
+        te = self.time_embed(timestep_embedding(t, self.w).to(self.input_proj.weight.dtype))
+        ce = self.clip_embed(emb * math.sqrt(emb.shape[-1]))  # "unit variance" scaling (§2.6)
+        h = self.tokens(x, ce, te)
+        g = self.tokens(guidance, ce, te)  # same input_proj / tokens / ln_pre; never updated (A.2.5)
+        for b in self.backbone.ctrl_resblocks:
+            h = b(h, g)
+        h = self.ln_post(h)[:, 2:]
+        return self.output_proj(h).transpose(1, 2)
+
+
+# ---------------------------------------------------------------------------------------------
+# CLIP text tower (pointe.md §6.2)
+
+class TextAttention(nn.Module):
+    """nn.MultiheadAttention's parameters: in_proj [3w, w] = [W_q; W_k; W_v], out_proj."""
+
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.in_proj_weight = nn.Parameter(torch.empty(3 * w, w))
+        self.in_proj_bias = nn.Parameter(torch.zeros(3 * w))
+        self.out_proj = nn.Linear(w, w)
+        nn.init.xavier_uniform_(self.in_proj_weight)
+
+    def forward(self, x, mask):
+        b, t, w = x.shape
+        h = self.heads
+        q, k, v = F.linear(x, self.in_proj_weight, self.in_proj_bias).split(w, dim=-1)
+        q, k, v = (z.view(b, t, h, w // h).transpose(1, 2) for z in (q, k, v))
+        s = torch.matmul(q / math.sqrt(w // h), k.transpose(-1, -2)) + mask
+        o = torch.matmul(s.softmax(dim=-1), v).transpose(1, 2).reshape(b, t, w)
+        return self.out_proj(o)
+
+
+class TextBlock(nn.Module):
+    def __init__(self, w, heads):
+        super().__init__()
+        self.attn = TextAttention(w, heads)
+        self.ln_1 = nn.LayerNorm(w)
+        self.mlp = Mlp(w, quick_gelu=True)
+        self.ln_2 = nn.LayerNorm(w)
+
+    def forward(self, x, mask):
+        x = x + self.attn(self.ln_1(x), mask)
+        return x + self.mlp(self.ln_2(x))
+
+
+class _Resblocks(nn.Module):
+    def __init__(self, w, layers, heads):
+        super().__init__()
+        self.resblocks = nn.ModuleList([TextBlock(w, heads) for _ in range(layers)])
+
+
+class ClipText(nn.Module):
+    """tokens [B, 77] -> encode_text [B, E] (not normalised)."""
+
+    def __init__(self, vocab, width=128, layers=3, heads=2, embed_dim=768, context=77):
+        super().__init__()
+        self.cfg = dict(width=width, layers=layers, heads=heads, context=context, embed_dim=embed_dim, vocab=vocab)
+        self.token_embedding = nn.Embedding(vocab, width)
+        self.positional_embedding = nn.Parameter(torch.randn(context, width) * 0.01)
+        self.transformer = _Resblocks(width, layers, heads)
+        self.ln_final = nn.LayerNorm(width)
+        self.text_projection = nn.Parameter(torch.randn(width, embed_dim) * width ** -0.5)
+        self.logit_scale = nn.Parameter(torch.tensor([math.log(1 / 0.07)]))  # unused, kept for the layout
+        nn.init.normal_(self.token_embedding.weight, std=0.02)
+        for blk in self.transformer.resblocks:
+            nn.init.normal_(blk.attn.out_proj.weight, std=width ** -0.5 * (2 * layers) ** -0.5)
+            nn.init.zeros_(blk.attn.out_proj.bias)
+            nn.init.normal_(blk.mlp.c_fc.weight, std=(2 * width) ** -0.5)
+            nn.init.normal_(blk.mlp.c_proj.weight, std=width ** -0.5 * (2 * layers) ** -0.5)
+
+    def forward(self, tokens):
+        eot = tokens.argmax(dim=-1)  # EOT is the largest id (§6.2 step 6)
+        t = int(eot.max().item()) + 1  # causal: positions after the last EOT never matter (exact)
+        x = self.token_embedding(tokens[:, :t]) + self.positional_embedding[:t]
+        mask = torch.full((t, t), float("-inf"), device=tokens.device).triu(1)
+        for blk in self.transformer.resblocks:
+            x = blk(x, mask)
+        x = self.ln_final(x)
+        return x[torch.arange(x.shape[0], device=x.device), eot] @ self.text_projection
+
+
+def text_vectors(clip, tokens):
+    """Point-E's conditioning vector: encode_text / ||encode_text|| (pointe.md §6.3)."""
+    e = clip(tokens)
+    return e / e.norm(dim=-1, keepdim=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# PointNet part segmentation (blendedpc.md D.1)
+
+class STN3d(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.conv1, self.conv2, self.conv3 = nn.Conv1d(3, 64, 1), nn.Conv1d(64, 128, 1), nn.Conv1d(128, 1024, 1)
+        self.fc1, self.fc2, self.fc3 = nn.Linear(1024, 512), nn.Linear(512, 256), nn.Linear(256, 9)
+        self.bn1, self.bn2, self.bn3 = nn.BatchNorm1d(64), nn.BatchNorm1d(128), nn.BatchNorm1d(1024)
+        self.bn4, self.bn5 = nn.BatchNorm1d(512), nn.BatchNorm1d(256)
+
+    def forward(self, x):
+        x = F.relu(self.bn1(self.conv1(x)))
+        x = F.relu(self.bn2(self.conv2(x)))
+        x = F.relu(self.bn3(self.conv3(x)))
+        x = x.max(dim=2)[0]
+        x = F.relu(self.bn4(self.fc1(x)))
+        x = F.relu(self.bn5(self.fc2(x)))
+        x = self.fc3(x) + torch.eye(3, device=x.device).flatten()[None]
+        return x.view(-1, 3, 3)
+
+
+class PointNetFeat(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.stn = STN3d()
+        self.conv1, self.conv2, self.conv3 = nn.Conv1d(3, 64, 1), nn.Conv1d(64, 128, 1), nn.Conv1d(128, 1024, 1)
+        self.bn1, self.bn2, self.bn3 = nn.BatchNorm1d(64), nn.BatchNorm1d(128), nn.BatchNorm1d(1024)
+
+    def forward(self, x):
+        n = x.shape[2]
+        trans = self.stn(x)
+        x = torch.bmm(x.transpose(2, 1), trans).transpose(2, 1)  # each point (row vector) times trans
+        x = F.relu(self.bn1(self.conv1(x)))
+        pointfeat = x
+        x = F.relu(self.bn2(self.conv2(x)))
+        x = self.bn3(self.conv3(x))  # no ReLU
+        g = x.max(dim=2, keepdim=True)[0].expand(-1, -1, n)
+        return torch.cat([g, pointfeat], dim=1), trans  # global first (1088)
+
+
+class PointNetSeg(nn.Module):
+    """points [B, 3, N] (ShapeTalk frame, mean-centred, unit max norm) -> log-probs [B, N, k]."""
+
+    def __init__(self, k):
+        super().__init__()
+        self.k = k
+        self.feat = PointNetFeat()
+        self.conv1, self.conv2 = nn.Conv1d(1088, 512, 1), nn.Conv1d(512, 256, 1)
+        self.conv3, self.conv4 = nn.Conv1d(256, 128, 1), nn.Conv1d(128, k, 1)
+        self.bn1, self.bn2, self.bn3 = nn.BatchNorm1d(512), nn.BatchNorm1d(256), nn.BatchNorm1d(128)
+
+    def forward(self, x):
+        x, trans = self.feat(x)
+        x = F.relu(self.bn1(self.conv1(x)))
+        x = F.relu(self.bn2(self.conv2(x)))
+        x = F.relu(self.bn3(self.conv3(x)))
+        x = self.conv4(x).transpose(2, 1)
+        return F.log_softmax(x, dim=-1), trans
+
+
+def segmenter_input(shapetalk_points):
+    """segment::center_unit_sphere_mean: centre by the mean, divide by the max norm (spec A.5)."""
+    p = shapetalk_points - shapetalk_points.mean(axis=-2, keepdims=True)
+    return p / np.linalg.norm(p, axis=-1).max(axis=-1)[..., None, None]
+
+
+# ---------------------------------------------------------------------------------------------
+# Diffusion (pointe.md §5)
+
+def cosine_betas(T=1024):
+    def abar(tau):
+        return math.cos((tau + 0.008) / 1.008 * math.pi / 2) ** 2
+    return np.array([min(1 - abar((i + 1) / T) / abar(i / T), 0.999) for i in range(T)], np.float64)
+
+
+def _normal_kl(mean1, logvar1, mean2, logvar2):
+    return 0.5 * (-1.0 + logvar2 - logvar1 + torch.exp(logvar1 - logvar2) + (mean1 - mean2) ** 2 * torch.exp(-logvar2))
+
+
+def _std_normal_cdf(x):
+    return 0.5 * (1.0 + torch.erf(x / math.sqrt(2.0)))
+
+
+def _discretized_gaussian_log_likelihood(x, means, log_scales, half_bin=1.0 / 255):
+    """log P(x) under N(means, exp(log_scales)^2) integrated over [x - half_bin, x + half_bin],
+    with open edge bins at +-1 (Improved DDPM's decoder term L_0)."""
+    c = x - means
+    inv = torch.exp(-log_scales)
+    cdf_plus = _std_normal_cdf(inv * (c + half_bin))
+    cdf_min = _std_normal_cdf(inv * (c - half_bin))
+    log_cdf_plus = torch.log(cdf_plus.clamp(min=1e-12))
+    log_one_minus_cdf_min = torch.log((1.0 - cdf_min).clamp(min=1e-12))
+    log_delta = torch.log((cdf_plus - cdf_min).clamp(min=1e-12))
+    return torch.where(x < -0.999, log_cdf_plus, torch.where(x > 0.999, log_one_minus_cdf_min, log_delta))
+
+
+class Diffusion:
+    """Gaussian diffusion, cosine schedule, epsilon prediction, learned-range variance."""
+
+    def __init__(self, T=1024):
+        self.T = T
+        b = cosine_betas(T)
+        ac = np.cumprod(1.0 - b)
+        ac_prev = np.append(1.0, ac[:-1])
+        post_var = b * (1.0 - ac_prev) / (1.0 - ac)
+        self.np = dict(betas=b, ac=ac)
+        tab = dict(
+            sqrt_ac=np.sqrt(ac), sqrt_1m_ac=np.sqrt(1.0 - ac),
+            sqrt_recip_ac=np.sqrt(1.0 / ac), sqrt_recipm1_ac=np.sqrt(1.0 / ac - 1),
+            post_logvar_clipped=np.log(np.append(post_var[1], post_var[1:])),  # entry 0 <- entry 1 (§5.3)
+            log_betas=np.log(b),
+            coef1=b * np.sqrt(ac_prev) / (1.0 - ac), coef2=(1.0 - ac_prev) * np.sqrt(1.0 - b) / (1.0 - ac),
+        )
+        self.tab = {k: torch.tensor(v, dtype=torch.float64) for k, v in tab.items()}
+
+    def _g(self, name, t, like):
+        # Table values in float64, cast to float32 when gathered (§5.2).
+        return self.tab[name].to(t.device)[t].to(like.dtype).view(-1, *([1] * (like.dim() - 1)))
+
+    def q_sample(self, x0, t, noise):
+        return self._g("sqrt_ac", t, x0) * x0 + self._g("sqrt_1m_ac", t, x0) * noise
+
+    def training_losses(self, out, x0, x_t, t, noise):
+        """out [B, 2C, N] model output on (x_t, t). Returns per-example (mse, vb) in bits for vb."""
+        C = x0.shape[1]
+        eps, v = out[:, :C], out[:, C:]
+        mse = ((noise - eps) ** 2).mean(dim=(1, 2))
+        # VB with the mean frozen: only the variance is trained by this term.
+        eps_d = eps.detach()
+        frac = (v + 1) / 2
+        logvar = frac * self._g("log_betas", t, x0) + (1 - frac) * self._g("post_logvar_clipped", t, x0)
+        x0_pred = self._g("sqrt_recip_ac", t, x0) * x_t - self._g("sqrt_recipm1_ac", t, x0) * eps_d
+        mean = self._g("coef1", t, x0) * x0_pred + self._g("coef2", t, x0) * x_t
+        true_mean = self._g("coef1", t, x0) * x0 + self._g("coef2", t, x0) * x_t
+        true_logvar = self._g("post_logvar_clipped", t, x0)
+        kl = _normal_kl(true_mean, true_logvar, mean, logvar).mean(dim=(1, 2)) / math.log(2.0)
+        nll = -_discretized_gaussian_log_likelihood(x0, mean, 0.5 * logvar).mean(dim=(1, 2)) / math.log(2.0)
+        vb = torch.where(t == 0, nll, kl)
+        return mse, vb
+
+    # --- Karras view (pointe.md §5.5) ---
+    def sigma_to_t(self, sigma):
+        ac = self.np["ac"]
+        a = 1.0 / (sigma * sigma + 1.0)
+        if a > ac[0]:
+            return 0
+        if a <= ac[-1]:
+            return self.T - 1
+        idx = np.arange(self.T, dtype=np.float64)
+        return int(np.interp(a, ac[::-1], idx[::-1]))  # linear in (abar_i, i), then truncated
+
+    def x0_from_eps(self, x_vp, t, eps):
+        ac = float(self.np["ac"][t])
+        return np.float32(math.sqrt(1 / ac)) * x_vp - np.float32(math.sqrt(1 / ac - 1)) * eps
+
+
+# ---------------------------------------------------------------------------------------------
+# Channels (pointe.md §4.2): the diffusion runs on coords x2 and RGB x(2/255) - 1.
+
+def scale_channels(raw):
+    """raw [B, 6, N] (xyz, RGB 0..255) -> model space."""
+    s = raw.clone()
+    s[:, 3:] = s[:, 3:] * (2.0 / 255.0) - 1.0
+    s[:, :3] = s[:, :3] * 2.0
+    return s
+
+
+def unscale_channels(x):
+    r = x.clone()
+    r[:, :3] = r[:, :3] / 2.0
+    r[:, 3:] = (r[:, 3:] + 1.0) / (2.0 / 255.0)
+    return r
+
+
+def masked_guidance(full_guidance, mask):
+    """Edit-pass guidance (spec A.4): part points -> (0, 0, 0, 255, 255, 255); kept unchanged.
+    full_guidance [B, 6, N] raw, mask [B, N] bool (True = part to edit)."""
+    g = full_guidance.clone()
+    m = mask[:, None, :].expand_as(g)
+    fill = torch.tensor([0, 0, 0, 255, 255, 255], dtype=g.dtype, device=g.device)[None, :, None].expand_as(g)
+    return torch.where(m, fill, g)
+
+
+def karras_sigmas(steps, sigma_min=1e-3, sigma_max=120.0, rho=7.0):
+    ramp = np.linspace(0, 1, steps, dtype=np.float32).astype(np.float64)
+    lo, hi = sigma_min ** (1 / rho), sigma_max ** (1 / rho)
+    s = (hi + ramp * (lo - hi)) ** rho
+    return np.append(s, 0.0)
+
+
+@torch.no_grad()
+def denoise(model, diff, x, sigma, emb, guidance, scale):
+    """GaussianToKarrasDenoiser + CFG in x0 space (pointe.md §3.3, §5.5). x [B,6,N] Karras state."""
+    t = diff.sigma_to_t(sigma)
+    c_in = 1.0 / math.sqrt(sigma * sigma + 1.0)
+    xv = x * np.float32(c_in)
+    b = x.shape[0]
+    tt = torch.full((b,), t, dtype=torch.long, device=x.device)
+    if scale not in (0.0, 1.0):
+        out = model(torch.cat([xv, xv]), torch.cat([tt, tt]), torch.cat([emb, torch.zeros_like(emb)]),
+                    torch.cat([guidance, guidance]))
+        x0 = diff.x0_from_eps(torch.cat([xv, xv]), t, out[:, :6]).clamp(-1, 1)
+        c, u = x0[:b], x0[b:]
+        return u + scale * (c - u)
+    out = model(xv, tt, emb, guidance)
+    return diff.x0_from_eps(xv, t, out[:, :6]).clamp(-1, 1)
+
+
+@torch.no_grad()
+def karras_sample(model, diff, emb, guidance, steps=64, sigma_max=120.0, sigma_min=1e-3, s_churn=3.0,
+                  guidance_scale=3.0, generator=None, x_T=None, eps=None, start=0, pin=None, record=False):
+    """Heun with churn (pointe.md §5.6). Returns (last x0 prediction [B,6,N] scaled, trajectory).
+    x_T / eps: the initial noise and per-step churn noises to reuse (drawn if None);
+    start: first step (the edit pass starts at tau from the copy's x_{tau-1});
+    pin: (trajectory, kept mask [B,N]) -- after every step i, x[kept] <- trajectory[i][kept]
+    (blendedpc.md A.7)."""
+    sig = karras_sigmas(steps, sigma_min, sigma_max)
+    shape = guidance.shape
+    dev = guidance.device
+    if x_T is None:
+        x_T = torch.randn(shape, generator=generator, device=dev) * sigma_max
+    if eps is None:
+        eps = [torch.randn(shape, generator=generator, device=dev) for _ in range(steps)]
+    x = x_T.clone() if start == 0 else pin[0][start - 1].clone()
+    gamma = min(s_churn / steps, math.sqrt(2) - 1)
+    traj, D = [], None
+    for i in range(start, steps):
+        s_i = sig[i]
+        s_hat = s_i * (1 + gamma)
+        if gamma > 0:
+            x = x + eps[i] * np.float32(math.sqrt(s_hat ** 2 - s_i ** 2))
+        D = denoise(model, diff, x, s_hat, emb, guidance, guidance_scale)
+        d = (x - D) / np.float32(s_hat)
+        dt = np.float32(sig[i + 1] - s_hat)
+        if sig[i + 1] == 0:
+            x = x + d * dt
+        else:
+            x2 = x + d * dt
+            D2 = denoise(model, diff, x2, sig[i + 1], emb, guidance, guidance_scale)
+            d2 = (x2 - D2) / np.float32(sig[i + 1])
+            x = x + (d + d2) * (dt / 2)
+        if pin is not None:
+            keep = pin[1][:, None, :].expand_as(x)
+            x = torch.where(keep, pin[0][i], x)
+        if record:
+            traj.append(x.clone())
+    return D, (x_T, eps, traj)
+
+
+@torch.no_grad()
+def blended_edit(model, diff, full_guidance, mask, copy_emb, edit_emb, steps=64, t_r=20, guidance_scale=3.0,
+                 generator=None, mode="blend"):
+    """BlendedPC (A.7): copy pass with the full guidance and "COPY"; edit pass with the masked
+    guidance and the prompt, from step tau = steps - t_r, kept points pinned to the copy
+    trajectory. full_guidance [B,6,N] raw, mask [B,N] True = edited part. Returns raw
+    (edited [B,6,N], copy [B,6,N])."""
+    copy0, (x_T, eps, traj) = karras_sample(model, diff, copy_emb, full_guidance, steps=steps,
+                                            guidance_scale=guidance_scale, generator=generator, record=True)
+    g_edit = masked_guidance(full_guidance, mask)
+    if mode == "inpaint-only":
+        out, _ = karras_sample(model, diff, edit_emb, g_edit, steps=steps, guidance_scale=guidance_scale,
+                               x_T=x_T, eps=eps)
+    else:
+        tau = steps - t_r
+        out, _ = karras_sample(model, diff, edit_emb, g_edit, steps=steps, guidance_scale=guidance_scale,
+                               x_T=x_T, eps=eps, start=tau, pin=(traj, ~mask))
+    return unscale_channels(out), unscale_channels(copy0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Checkpoint helpers
+
+def build_models(cfg, vocab):
+    m = InpaintE(cfg["width"], cfg["layers"], cfg["heads"], cfg["points"], cfg["embed_dim"],
+                 zero_conv_init=cfg.get("zero_conv_init", "identity"))
+    c = ClipText(vocab, cfg["text_width"], cfg["text_layers"], cfg["text_heads"], cfg["embed_dim"])
+    return m, c

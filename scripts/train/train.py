@@ -1,0 +1,422 @@
+#!/usr/bin/python3
+"""Train the demo models of issue 9 on procedural furniture (scripts/train/furniture.py).
+
+  train.py inpaint --out DIR [--minutes 30] [--steps N] [--resume] [--device cpu|cuda] ...
+      Inpaint-E (one model for chairs, tables and lamps) jointly with a small
+      CLIP-architecture text tower whose BPE vocabulary is learned from the
+      generator's prompt corpus. Objective (spec blendedpc.md A.8): Point-E's
+      eps-MSE + VB (learned range), cosine schedule, 1024 steps, distinct t per
+      batch element; guidance = the source cloud with the edited part masked
+      ((0,0,0) and RGB 255, spec A.4), x_start = the target; with probability 0.1
+      per step a COPY batch (text "COPY", guidance = the cloud itself, unmasked);
+      text dropout 0.5 (the CLIP vector zeroed, the guidance kept); Adam.
+  train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
+      The PointNet part segmenter of one category (spec D.1, D.2: NLL on
+      log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
+      the ShapeTalk frame, mean-centred, unit max norm (spec A.5).
+
+Every run is deterministic for a seed: sample i of step s comes from
+furniture.rng_for(seed, s * batch + i), the step's t / noise / dropout from
+rng_for(seed, s, stream); so --resume continues exactly where the checkpoint
+was taken. Checkpoints (DIR/ckpt.pt for inpaint, DIR/seg-<C>.pt for seg) are
+written atomically every --ckpt-minutes and at the end; the loss log is
+DIR/log.jsonl (DIR/seg-<C>-log.jsonl).
+
+Use /usr/bin/python3 (Debian's python3-torch). --threads sets torch's intra-op
+threads (default 1).
+"""
+import argparse
+import json
+import os
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+import bpe  # noqa: E402
+import furniture as F  # noqa: E402
+import model as M  # noqa: E402
+
+STREAM_PAIR, STREAM_STEP, STREAM_SEG = 1, 3, 5
+
+
+def default_config():
+    return dict(width=128, layers=4, heads=4, points=256, embed_dim=768,
+                text_width=128, text_layers=3, text_heads=2, merges=4000,
+                batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
+                copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
+                categories="chair,table,lamp", attributes="all", dense=2048)
+
+
+# ---------------------------------------------------------------------------------------------
+# Batches
+
+def to_pointe_raw(pts_shapetalk):
+    """[N,3] ShapeTalk -> [6,N] raw encode() layout in the Point-E frame, RGB 0."""
+    p = F.shapetalk_to_pointe(pts_shapetalk).astype(np.float32)
+    out = np.zeros((6, len(p)), np.float32)
+    out[:3] = p.T
+    return out
+
+
+class PairSource:
+    """Deterministic edit pairs for training: index -> (source, target, mask, prompt, info)."""
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+        cats = cfg["categories"].split(",")
+        attrs = list(F.ATTRIBUTES) if cfg["attributes"] == "all" else cfg["attributes"].split(",")
+        self.attrs = [a for a in attrs if F.ATTRIBUTES[a][0] in cats]
+        if not self.attrs:
+            raise SystemExit("no attribute left for categories %s" % cats)
+
+    def example(self, index):
+        rng = F.rng_for(self.cfg["seed"], index, STREAM_PAIR)
+        attr = self.attrs[int(rng.integers(0, len(self.attrs)))]
+        pair = F.make_pair(rng, attribute=attr, n_dense=self.cfg["dense"], yaw=self.cfg["yaw"], with_target=False)
+        src, tgt, mask = F.training_example(pair, self.cfg["points"], rng)
+        return src, tgt, mask, pair["prompt"], pair
+
+
+def make_batch(source, tok, step, cfg):
+    """Everything one step needs, as numpy arrays (deterministic in (seed, step))."""
+    B, N = cfg["batch"], cfg["points"]
+    rs = F.rng_for(cfg["seed"], step, STREAM_STEP)
+    copy = bool(rs.uniform() < cfg["copy_prob"])
+    x0 = np.zeros((B, 6, N), np.float32)
+    g = np.zeros((B, 6, N), np.float32)
+    tokens = np.zeros((B, bpe.CONTEXT), np.int64)
+    for b in range(B):
+        src, tgt, mask, prompt, _ = source.example(step * B + b)
+        gs = to_pointe_raw(src)
+        if copy:  # spec A.8: texts = COPY, guidance = the shape itself, unmasked
+            x0[b], g[b], prompt = gs, gs, F.COPY_PROMPT
+        else:
+            x0[b] = to_pointe_raw(tgt)
+            gs[:3, mask] = 0.0
+            gs[3:, mask] = 255.0
+            g[b] = gs
+        tokens[b] = tok.tokenize(prompt)
+    t = rs.choice(1024, size=B, replace=False)  # distinct t per batch element (A.8)
+    drop = rs.uniform(size=B) < cfg["text_drop"]
+    noise = rs.standard_normal((B, 6, N)).astype(np.float32)
+    return dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy)
+
+
+_W = {}
+
+
+def _worker_init(cfg, merges):
+    torch.set_num_threads(1)
+    _W["cfg"], _W["tok"], _W["src"] = cfg, bpe.Tokenizer(merges), PairSource(cfg)
+
+
+def _worker_batch(step):
+    return make_batch(_W["src"], _W["tok"], step, _W["cfg"])
+
+
+class Batches:
+    """make_batch(step) in this process, or prefetched by `workers` processes (a bounded queue of
+    the next steps; the batches are the same either way)."""
+
+    def __init__(self, cfg, merges, source, tok, workers, depth=4):
+        self.cfg, self.source, self.tok = cfg, source, tok
+        self.pool, self.pending = None, {}
+        self.depth = depth * max(1, workers)
+        if workers > 0:
+            import multiprocessing as mp
+            self.pool = mp.get_context("fork").Pool(workers, _worker_init, (cfg, merges))
+
+    def get(self, step):
+        if self.pool is None:
+            return make_batch(self.source, self.tok, step, self.cfg)
+        for s in range(step, step + self.depth):
+            if s not in self.pending:
+                self.pending[s] = self.pool.apply_async(_worker_batch, (s,))
+        return self.pending.pop(step).get()
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.terminate()
+
+
+def scaled(x_raw):
+    """scale_channels on numpy [B,6,N]: coords x2, RGB x 2/255 - 1 (pointe.md §4.2)."""
+    s = x_raw.copy()
+    s[:, :3] *= 2.0
+    s[:, 3:] = s[:, 3:] * (2.0 / 255.0) - 1.0
+    return s
+
+
+# ---------------------------------------------------------------------------------------------
+# Checkpoints and logs
+
+def save_atomic(obj, path):
+    tmp = path + ".tmp-%d" % os.getpid()
+    torch.save(obj, tmp)
+    if os.path.exists(path):
+        os.replace(path, path[:-3] + "-prev.pt")
+    os.replace(tmp, path)
+
+
+class Ema:
+    def __init__(self, modules, decay):
+        self.decay = decay
+        self.shadow = [{k: v.detach().clone() for k, v in m.state_dict().items()} for m in modules]
+
+    @torch.no_grad()
+    def update(self, modules, step):
+        d = min(self.decay, (1 + step) / (10 + step))
+        for sh, m in zip(self.shadow, modules):
+            for k, v in m.state_dict().items():
+                if v.dtype.is_floating_point:
+                    sh[k].mul_(d).add_(v.detach(), alpha=1 - d)
+                else:
+                    sh[k].copy_(v)
+
+
+def lr_at(step, cfg):
+    return cfg["lr"] * min(1.0, (step + 1) / max(1, cfg["warmup"]))
+
+
+# ---------------------------------------------------------------------------------------------
+# Inpaint-E + text tower
+
+def train_inpaint(a):
+    out = a.out
+    os.makedirs(out, exist_ok=True)
+    ck_path = os.path.join(out, "ckpt.pt")
+    dev = torch.device(a.device)
+    state = None
+    if a.resume and os.path.exists(ck_path):
+        state = torch.load(ck_path, map_location="cpu")
+        cfg = state["config"]
+        print("resuming %s at step %d (%.1f min trained)" % (ck_path, state["step"], state["seconds"] / 60))
+    else:
+        if a.resume:
+            print("no checkpoint at %s: starting fresh" % ck_path)
+        cfg = default_config()
+        for k in cfg:
+            v = getattr(a, k, None)
+            if v is not None:
+                cfg[k] = v
+    merges = state["merges"] if state else bpe.learn_merges(F.prompt_corpus(), cfg["merges"])
+    tok = bpe.Tokenizer(merges)
+    torch.manual_seed(cfg["seed"])
+    net, clip = M.build_models(cfg, tok.vocab_size)
+    net.to(dev)
+    clip.to(dev)
+    params = list(net.parameters()) + list(clip.parameters())
+    opt = torch.optim.Adam(params, lr=cfg["lr"])
+    ema = Ema([net, clip], cfg["ema"]) if cfg["ema"] > 0 else None
+    step, seconds = 0, 0.0
+    if state:
+        net.load_state_dict(state["model"])
+        clip.load_state_dict(state["text"])
+        opt.load_state_dict(state["optimizer"])
+        if ema and state.get("ema"):
+            ema.shadow = state["ema"]
+        step, seconds = state["step"], state["seconds"]
+    if ema:
+        ema.shadow = [{k: v.to(dev) for k, v in sh.items()} for sh in ema.shadow]
+    diff = M.Diffusion(1024)
+    source = PairSource(cfg)
+    n_params = sum(p.numel() for p in net.parameters())
+    n_text = sum(p.numel() for p in clip.parameters())
+    with open(os.path.join(out, "config.json"), "w") as f:
+        json.dump(dict(cfg, inpaint_params=n_params, text_params=n_text, vocab=tok.vocab_size,
+                       merges_count=len(tok.merges)), f, indent=1)
+    print("Inpaint-E %s params, text tower %s params (vocab %d), device %s, %d thread(s)"
+          % (format(n_params, ","), format(n_text, ","), tok.vocab_size, dev, torch.get_num_threads()))
+
+    def checkpoint():
+        save_atomic(dict(config=cfg, merges=merges, step=step, seconds=seconds, model=net.state_dict(),
+                         text=clip.state_dict(), optimizer=opt.state_dict(),
+                         ema=[{k: v.cpu() for k, v in sh.items()} for sh in ema.shadow] if ema else None),
+                    ck_path)
+        print("checkpoint %s at step %d" % (ck_path, step), flush=True)
+
+    batches = Batches(cfg, merges, source, tok, a.workers)
+    log = open(os.path.join(out, "log.jsonl"), "a")
+    t_start = t_session = time.time()
+    t_ckpt = t_start
+    acc = dict(loss=0.0, mse=0.0, vb=0.0, n=0, copy=0, data=0.0, t0=time.time())
+    net.train()
+    clip.train()
+    while True:
+        if a.steps and step >= a.steps:
+            break
+        if a.minutes and time.time() - t_session >= a.minutes * 60:
+            break
+        td = time.time()
+        bt = batches.get(step)
+        acc["data"] += time.time() - td
+        x0 = torch.from_numpy(scaled(bt["x0"])).to(dev)
+        g = torch.from_numpy(bt["guidance"]).to(dev)
+        tokens = torch.from_numpy(bt["tokens"]).to(dev)
+        t = torch.from_numpy(bt["t"]).long().to(dev)
+        noise = torch.from_numpy(bt["noise"]).to(dev)
+        keep = torch.from_numpy(~bt["drop"]).float().to(dev)[:, None]
+        emb = M.text_vectors(clip, tokens) * keep  # text dropout: the CLIP vector zeroed (A.8)
+        x_t = diff.q_sample(x0, t, noise)
+        outp = net(x_t, t, emb, g)
+        mse, vb = diff.training_losses(outp, x0, x_t, t, noise)
+        loss = (mse + vb).mean()
+        for grp in opt.param_groups:
+            grp["lr"] = lr_at(step, cfg)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg["grad_clip"] > 0:
+            torch.nn.utils.clip_grad_norm_(params, cfg["grad_clip"])
+        opt.step()
+        if ema:
+            ema.update([net, clip], step)
+        step += 1
+        acc["loss"] += float(loss)
+        acc["mse"] += float(mse.mean())
+        acc["vb"] += float(vb.mean())
+        acc["n"] += 1
+        acc["copy"] += int(bt["copy"])
+        if step % a.log_every == 0 or step == 1:
+            now = time.time()
+            n = acc["n"]
+            rec = dict(step=step, loss=acc["loss"] / n, mse=acc["mse"] / n, vb=acc["vb"] / n,
+                       copy_steps=acc["copy"], lr=lr_at(step - 1, cfg), sec_per_step=(now - acc["t0"]) / n,
+                       data_sec_per_step=acc["data"] / n, minutes=(seconds + now - t_start) / 60)
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            print("step %6d  loss %.4f  mse %.4f  vb %.4f  %.3f s/step (data %.3f)  %.1f min"
+                  % (step, rec["loss"], rec["mse"], rec["vb"], rec["sec_per_step"], rec["data_sec_per_step"],
+                     rec["minutes"]), flush=True)
+            acc = dict(loss=0.0, mse=0.0, vb=0.0, n=0, copy=0, data=0.0, t0=now)
+        if time.time() - t_ckpt >= a.ckpt_minutes * 60:
+            seconds += time.time() - t_start
+            t_start = time.time()
+            checkpoint()
+            t_ckpt = time.time()
+    seconds += time.time() - t_start
+    t_start = time.time()
+    checkpoint()
+    batches.close()
+    log.close()
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# PointNet segmenter
+
+def seg_batch(cfg, category, step):
+    B = cfg["batch"]
+    rs = F.rng_for(cfg["seed"], step, STREAM_SEG + 100)
+    sizes = [cfg["points"], cfg["points"], cfg["points"], 2 * cfg["points"], 4 * cfg["points"]]
+    n = sizes[int(rs.integers(0, len(sizes)))]
+    X = np.zeros((B, 3, n), np.float32)
+    Y = np.zeros((B, n), np.int64)
+    for b in range(B):
+        rng = F.rng_for(cfg["seed"], step * B + b, STREAM_SEG + 1 + F.CATEGORIES.index(category))
+        pts, lab, _ = F.sample_shape(rng, category, cfg["dense"], cfg["yaw"])
+        idx = F.fps(pts, n, int(rng.integers(0, len(pts))))
+        p = pts[idx] + rng.normal(0, cfg["jitter"], size=(len(idx), 3))
+        X[b] = M.segmenter_input(p).T
+        Y[b] = lab[idx]
+    return X, Y
+
+
+def train_seg(a):
+    cat = a.category
+    os.makedirs(a.out, exist_ok=True)
+    ck_path = os.path.join(a.out, "seg-%s.pt" % cat)
+    dev = torch.device(a.device)
+    state = torch.load(ck_path, map_location="cpu") if a.resume and os.path.exists(ck_path) else None
+    cfg = state["config"] if state else dict(batch=a.batch or 16, lr=a.lr or 1e-3, points=a.points or 256,
+                                             seed=a.seed if a.seed is not None else 0, dense=a.dense or 2048,
+                                             yaw=a.yaw or "quarter", jitter=0.004, category=cat)
+    torch.manual_seed(cfg["seed"])
+    k = len(F.PARTS[cat])
+    net = M.PointNetSeg(k).to(dev)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"], betas=(0.9, 0.999))
+    step, seconds = 0, 0.0
+    if state:
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, seconds = state["step"], state["seconds"]
+        print("resuming %s at step %d" % (ck_path, step))
+    log = open(os.path.join(a.out, "seg-%s-log.jsonl" % cat), "a")
+    t_start = t_ckpt = t_session = time.time()
+
+    def checkpoint():
+        save_atomic(dict(config=cfg, step=step, seconds=seconds, model=net.state_dict(),
+                         optimizer=opt.state_dict(), parts=F.PARTS[cat]), ck_path)
+        print("checkpoint %s at step %d" % (ck_path, step), flush=True)
+
+    net.train()
+    acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, time.time()
+    while True:
+        if a.steps and step >= a.steps:
+            break
+        if a.minutes and time.time() - t_session >= a.minutes * 60:
+            break
+        X, Y = seg_batch(cfg, cat, step)
+        X, Y = torch.from_numpy(X).to(dev), torch.from_numpy(Y).to(dev)
+        for grp in opt.param_groups:  # StepLR-like halving every 2000 steps
+            grp["lr"] = cfg["lr"] * 0.5 ** (step // 2000)
+        logp, _ = net(X)
+        loss = torch.nn.functional.nll_loss(logp.reshape(-1, k), Y.reshape(-1))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        step += 1
+        acc_l += float(loss)
+        acc_a += float((logp.argmax(-1) == Y).float().mean())
+        acc_n += 1
+        if step % a.log_every == 0 or step == 1:
+            now = time.time()
+            rec = dict(step=step, loss=acc_l / acc_n, acc=acc_a / acc_n, sec_per_step=(now - t0) / acc_n,
+                       minutes=(seconds + now - t_start) / 60)
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            print("%s step %5d  nll %.4f  acc %.3f  %.3f s/step" % (cat, step, rec["loss"], rec["acc"],
+                                                                   rec["sec_per_step"]), flush=True)
+            acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, now
+        if time.time() - t_ckpt >= a.ckpt_minutes * 60:
+            seconds += time.time() - t_start
+            t_start = time.time()
+            checkpoint()
+            t_ckpt = time.time()
+    seconds += time.time() - t_start
+    checkpoint()
+    log.close()
+    return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("task", choices=["inpaint", "seg"])
+    ap.add_argument("--out", required=True, help="run folder (checkpoints, logs)")
+    ap.add_argument("--minutes", type=float, default=0, help="stop after this many minutes (this session)")
+    ap.add_argument("--steps", type=int, default=0, help="stop at this total step count")
+    ap.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+    ap.add_argument("--ckpt-minutes", type=float, default=5.0)
+    ap.add_argument("--log-every", type=int, default=10)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=0,
+                    help="inpaint: processes generating batches ahead (0 = in the training process); for GPUs")
+    ap.add_argument("--category", default="chair", choices=F.CATEGORIES, help="seg: the category")
+    d = default_config()
+    for k, v in d.items():  # every config value can be overridden on a fresh run
+        ap.add_argument("--" + k.replace("_", "-"), type=type(v), default=None, help="default %s" % (v,))
+    a = ap.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    if a.device.startswith("cuda") and not torch.cuda.is_available():
+        raise SystemExit("--device %s: no CUDA device available" % a.device)
+    return train_inpaint(a) if a.task == "inpaint" else train_seg(a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
