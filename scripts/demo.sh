@@ -42,7 +42,9 @@ fi
 out="$here/blendedpc-out/demo-chair-shorter-legs"
 echo "demo: editing $chair with \"shorter legs\" (tiny random models: the edit is not meaningful)"
 "$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" "$@"
-"$bin" render --in "$out/input_1024.ply" --in "$out/output.ply" --fit 0.4 --out "$out/before_after.png"
+# input_<N>.ply: N is the model's point count (1024 for the released models)
+sampled=$(ls "$out"/input_*.ply | head -n 1)
+"$bin" render --in "$sampled" --in "$out/output.ply" --fit 0.4 --out "$out/before_after.png"
 echo
 echo "demo: outputs in $out (before_after.png: input left, edit right)"
 ls -1 "$out"

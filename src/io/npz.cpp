@@ -38,6 +38,22 @@ PointCloud cloud_from_array(const NpyArray& a, const std::string& subject, const
 
 }  // namespace
 
+namespace {
+// True for a member whose dtype is text or objects ('<U4', '|S8', '|O'): such
+// arrays (names, labels as strings) sit beside the clouds in some NPZ files and
+// are skipped, not a reason to reject the file.
+bool is_text_or_object_array(const std::vector<uint8_t>& npy) {
+  const size_t n = std::min<size_t>(npy.size(), 512);
+  const std::string head(npy.begin(), npy.begin() + std::ptrdiff_t(n));
+  const size_t at = head.find("'descr':");
+  if (at == std::string::npos) return false;
+  const size_t q = head.find('\'', at + 8);
+  if (q == std::string::npos || q + 2 >= head.size()) return false;
+  const char kind = head[q + 2];  // after the byte-order character
+  return kind == 'U' || kind == 'S' || kind == 'O' || kind == 'a';
+}
+}  // namespace
+
 std::map<std::string, NpyArray> read_npz_arrays(const std::filesystem::path& path) {
   const std::string subject = path.string();
   const std::vector<uint8_t> bytes = read_file_bytes(path);
@@ -45,6 +61,7 @@ std::map<std::string, NpyArray> read_npz_arrays(const std::filesystem::path& pat
   for (const ZipMember& m : read_zip(bytes, subject)) {
     std::string key = m.name;
     if (key.size() > 4 && key.compare(key.size() - 4, 4, ".npy") == 0) key.resize(key.size() - 4);
+    if (is_text_or_object_array(m.data)) continue;
     arrays[key] = parse_npy(m.data, subject + ":" + m.name);
   }
   return arrays;

@@ -381,3 +381,27 @@ TEST(Read, DispatchesOnExtensionCaseInsensitively) {
   ro.obj_samples = 123;
   EXPECT_EQ(io::read_point_cloud(dir / "m.OBJ", ro).size(), 123);
 }
+
+// A text array beside the cloud (e.g. part names as '<U4') is skipped, not a
+// reason to reject the file; a numeric member with a bad dtype still is.
+TEST(Npz, TextArraysBesideTheCloudAreSkipped) {
+  bpc::testing::ScratchDir dir("npz-text");
+  const float coords[6] = {0.f, 1.f, 2.f, 3.f, 4.f, 5.f};
+  // npy v1.0 of a '<U4' array of shape (2,): 8 UTF-32 code units.
+  std::string header = "{'descr': '<U4', 'fortran_order': False, 'shape': (2,), }";
+  while ((10 + header.size() + 1) % 64) header += ' ';
+  header += '\n';
+  std::vector<uint8_t> text = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0, uint8_t(header.size() & 0xff), uint8_t(header.size() >> 8)};
+  text.insert(text.end(), header.begin(), header.end());
+  for (const char* w : {"leg\0", "seat"})
+    for (int i = 0; i < 4; ++i) {
+      const uint8_t c[4] = {uint8_t(w[i]), 0, 0, 0};
+      text.insert(text.end(), c, c + 4);
+    }
+  write_bytes(dir / "t.npz", io::write_zip_stored({{"pointcloud.npy", io::encode_npy_f32(coords, {2, 3})},
+                                                   {"parts.npy", text}}));
+  const io::PointCloud pc = io::read_point_cloud(dir / "t.npz");
+  ASSERT_EQ(pc.size(), 2);
+  EXPECT_FLOAT_EQ(pc.coords(1, 2), 5.f);
+  EXPECT_EQ(io::read_npz_arrays(dir / "t.npz").count("parts"), 0u);
+}
