@@ -206,8 +206,10 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
       throw InputError(up_path.string(), "the upsampler is conditioned on " + std::to_string(up->config().cond_points) +
                                              " points but the base model makes " + std::to_string(base.config().n_points));
   }
-  auto clip_file = weights::SafeTensorsFile::open(clip_path);
-  text::ClipTextEncoder clip(clip_file);
+  // The text tower is needed only for the two prompt vectors: it is released
+  // (file unmapped) before sampling, so its pages do not add to the peak.
+  auto clip_holder = std::make_unique<text::ClipTextEncoder>(weights::SafeTensorsFile::open(clip_path));
+  text::ClipTextEncoder& clip = *clip_holder;
   std::string merges = clip.embedded_merges();
   if (merges.empty()) throw InputError(clip_path.string(), "has no embedded tokenizer merges (tensor 'bpe_merges'); re-convert it with scripts/convert.py clip");
   text::Tokenizer tok = text::Tokenizer::from_merges_text(merges, -1, clip_path.string());
@@ -279,6 +281,7 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
   in.part_indices = part_idx;
   in.copy_text = text::l2_normalized(clip.encode(tok.tokenize(opt.copy_prompt, clip.config().context)));
   in.edit_text = text::l2_normalized(clip.encode(tok.tokenize(opt.prompt, clip.config().context)));
+  clip_holder.reset();
 
   // Noise
   std::unique_ptr<diffusion::NoiseSource> noise;

@@ -2,11 +2,13 @@
 // forward on the CFG pair and one upsampler forward, with the machine's
 // sgemm rate on a model-shaped product measured in the same run.
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -18,6 +20,9 @@
 #include "blendedpc/model/random_weights.hpp"
 #include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/ops.hpp"
+#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/progress.hpp"
 #include "cli.hpp"
@@ -25,6 +30,7 @@
 namespace bpc::cli {
 
 namespace {
+namespace fs = std::filesystem;
 
 struct BenchOptions {
   bool json = false;
@@ -129,6 +135,13 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
 
 int run_bench(const BenchOptions& o) {
   const int threads = num_threads();
+  // --edit also loads a CLIP-sized text tower (below); its file is written
+  // first, before the models are in memory, so the writer's buffer does not
+  // raise the peak RSS.
+  const fs::path clip_tmp = fs::temp_directory_path() / ("blendedpc-bench-clip-" + std::to_string(::getpid()) + ".safetensors");
+  if (o.edit)
+    text::tiny_clip_text_weights(768, 12, 12, 768, text::learn_bpe_merges(text::default_prompt_corpus(), 200), 7)
+        .write(clip_tmp);
   const double sgemm = sgemm_gflops();
   if (!o.json) std::printf("cpu: %s, threads: %d, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s\n", cpu_model().c_str(), threads, nn::gemm_backend().c_str(), sgemm);
 
@@ -250,6 +263,19 @@ int run_bench(const BenchOptions& o) {
   if (o.edit) {
     if (o.skip_upsampler) throw InputError("--edit", "needs the upsampler (drop --no-upsampler)");
     model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
+    // A CLIP ViT-L/14-sized text tower (width 768, 12 layers, 12 heads; a
+    // small BPE vocabulary, as only the prompt's embedding rows are touched
+    // anyway), loaded and run on two prompts and kept for the edit, so the
+    // peak RSS counts all three models.
+    text::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_tmp));
+    fs::remove(clip_tmp);  // stays mapped until the encoder goes
+    {
+      text::Tokenizer tok = text::Tokenizer::from_merges_text(clip.embedded_merges(), -1, clip_tmp.string());
+      const double c0 = now_s();
+      clip.encode(tok.tokenize("COPY", clip.config().context));
+      clip.encode(tok.tokenize("a chair with shorter legs", clip.config().context));
+      if (!o.json) std::printf("clip text (W 768, L 12, H 12): two prompts encoded in %.3f s\n", now_s() - c0);
+    }
     edit::EditInputs in;
     in.full_guidance.resize(size_t(6) * n);
     fill(in.full_guidance, 5, -0.4f, 0.4f);
