@@ -237,17 +237,6 @@ void pack_all(bool trans_b, int n, int k, const float* b, int ldb, uint16_t* dst
   for (int pi = 0; pi < kblocks * panels; ++pi) one(pi);
 }
 
-struct WeightKey {
-  const float* w;
-  int n, k;
-  bool operator<(const WeightKey& o) const { return std::tie(w, n, k) < std::tie(o.w, o.n, o.k); }
-};
-std::mutex g_cache_mutex;
-std::map<WeightKey, std::unique_ptr<uint16_t[], decltype(&std::free)>>& weight_cache() {
-  static std::map<WeightKey, std::unique_ptr<uint16_t[], decltype(&std::free)>> m;
-  return m;
-}
-
 }  // namespace
 
 bool bf16_gemm_available() {
@@ -256,20 +245,36 @@ bool bf16_gemm_available() {
   return ok;
 }
 
+struct Bf16Slot {
+  std::mutex mutex;
+  const float* w = nullptr;
+  int n = 0, k = 0;
+  std::unique_ptr<uint16_t[], decltype(&std::free)> data{nullptr, &std::free};
+};
+
+std::shared_ptr<Bf16Slot> new_bf16_slot() { return std::make_shared<Bf16Slot>(); }
+
 void bf16_linear(int m, int n, int k, const float* x, int ldx, const float* w, const float* bias, float beta, float* y,
-                 int ldy) {
+                 int ldy, Bf16Slot* slot) {
   const uint16_t* packed;
-  {
-    std::lock_guard<std::mutex> lock(g_cache_mutex);
-    auto& cache = weight_cache();
-    auto it = cache.find({w, n, k});
-    if (it == cache.end()) {
+  if (slot) {
+    // Packed once per Linear (the slot lives as long as the Linear and its
+    // copies, so a freed model's packing can never be found by a new one).
+    std::lock_guard<std::mutex> lock(slot->mutex);
+    if (!slot->data || slot->w != w || slot->n != n || slot->k != k) {
       auto* p = static_cast<uint16_t*>(std::aligned_alloc(64, (packed_elems(n, k) * 2 + 63) / 64 * 64));
       if (!p) throw std::bad_alloc();
       pack_all(true, n, k, w, k, p, !omp_in_parallel());  // op(B) = W^T
-      it = cache.emplace(WeightKey{w, n, k}, std::unique_ptr<uint16_t[], decltype(&std::free)>(p, &std::free)).first;
+      slot->data.reset(p);
+      slot->w = w;
+      slot->n = n;
+      slot->k = k;
     }
-    packed = it->second.get();
+    packed = slot->data.get();
+  } else {
+    uint16_t* p = t_pack_b.get(packed_elems(n, k));
+    pack_all(true, n, k, w, k, p, false);
+    packed = p;
   }
   const bool parallel = !omp_in_parallel() && omp_get_max_threads() > 1 && size_t(m) * n * k >= (1u << 21);
   run({m, n, k, 1.f, x, ldx, false, packed, n, beta, y, ldy, bias}, parallel);

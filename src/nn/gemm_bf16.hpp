@@ -3,15 +3,18 @@
 // See gemm_bf16.cpp. Row-major, like nn::gemm.
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 
 namespace bpc::nn::detail {
 
 bool bf16_gemm_available();  // AVX512-BF16 present
 
-// y[m, n] = x[m, k] W^T + bias + beta * y, W [n, k] row-major (torch Linear);
-// W is converted and packed on first use and cached for the process.
+// y[m, n] = x[m, k] W^T + bias + beta * y, W [n, k] row-major (torch Linear).
+// W is converted and packed into the Linear's slot on first use (repacked if
+// the Linear now points elsewhere); without a slot, packed for this call only.
+struct Bf16Slot;
 void bf16_linear(int m, int n, int k, const float* x, int ldx, const float* w, const float* bias, float beta, float* y,
-                 int ldy);
+                 int ldy, Bf16Slot* slot);
 
 // C = alpha * op(A) op(B) + beta * C with both operands rounded to bf16.
 void bf16_gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda, const float* b,

@@ -84,6 +84,7 @@ Linear Linear::load_named(const weights::SafeTensorsFile& f, const std::string& 
 
 Linear Linear::rows(int row0, int nrows) const {
   Linear l = *this;
+  l.bf16 = detail::new_bf16_slot();  // another matrix: its own packing
   l.weight = weight + size_t(row0) * in;
   l.bias = bias ? bias + row0 : nullptr;
   l.out = nrows;
@@ -95,7 +96,7 @@ void Linear::forward(const float* x, int nrows, float* y, bool accumulate, int l
   if (!ldy) ldy = out;
   if (nrows == 0) return;
   if (precision() == Precision::BF16) {
-    detail::bf16_linear(nrows, out, in, x, ldx, weight, bias, accumulate ? 1.f : 0.f, y, ldy);
+    detail::bf16_linear(nrows, out, in, x, ldx, weight, bias, accumulate ? 1.f : 0.f, y, ldy, bf16.get());
     return;
   }
   if (detail::avx512_gemm_available()) {  // the bias is added in the kernel: y is written once

@@ -340,3 +340,31 @@ TEST(Bf16, AttentionIsCloseToDefinitionAndThreadInvariant) {
     EXPECT_EQ(outs[0], outs[2]);
   }
 }
+
+// The bf16 packing belongs to the Linear: a new Linear over a buffer that once
+// held other weights (a model freed and another loaded at the same address)
+// never sees the old packing.
+TEST(Bf16, PackedWeightsBelongToTheLinearNotTheAddress) {
+  PrecisionGuard g(Precision::BF16);
+  if (precision() != Precision::BF16) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  const int in = 64, out = 48, rows = 5;
+  std::vector<float> buf = randv(size_t(out) * in, 201), x = randv(size_t(rows) * in, 202);
+  auto run = [&](const Linear& l) {
+    std::vector<float> y(size_t(rows) * out);
+    l.forward(x.data(), rows, y.data());
+    return y;
+  };
+  Linear a;
+  a.in = in, a.out = out, a.weight = buf.data();
+  const auto ya = run(a);
+  const std::vector<float> other = randv(size_t(out) * in, 203);
+  std::copy(other.begin(), other.end(), buf.begin());
+  Linear b;
+  b.in = in, b.out = out, b.weight = buf.data();
+  const auto yb = run(b);
+  EXPECT_NE(ya, yb);
+  Linear c;  // reference: a fresh buffer with the second weights
+  std::vector<float> fresh = other;
+  c.in = in, c.out = out, c.weight = fresh.data();
+  EXPECT_EQ(yb, run(c));
+}

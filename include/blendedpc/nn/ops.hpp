@@ -6,6 +6,7 @@
 //
 // Nothing here allocates on the hot path: callers own the output buffers.
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "blendedpc/weights/safetensors.hpp"
@@ -31,11 +32,19 @@ const char* precision_name(Precision p);
 // Which product nn::gemm runs here: "avx512" or "openblas-<core>".
 std::string gemm_backend();
 
+namespace detail {
+struct Bf16Slot;  // the bf16 fast profile's packed copy of a Linear's weight
+std::shared_ptr<Bf16Slot> new_bf16_slot();
+}  // namespace detail
+
 // y = x W^T + b (torch.nn.Linear), W [out, in].
 struct Linear {
   const float* weight = nullptr;  // [out, in]
   const float* bias = nullptr;    // [out] or null
   int in = 0, out = 0;
+  // bf16 profile: the weight converted and packed on first use, shared by
+  // copies of this Linear and freed with the last of them.
+  std::shared_ptr<detail::Bf16Slot> bf16 = detail::new_bf16_slot();
 
   // Loads "<prefix>.weight" [out, in] and "<prefix>.bias" [out] (if with_bias).
   static Linear load(const weights::SafeTensorsFile& f, const std::string& prefix, int in, int out,
