@@ -241,7 +241,8 @@ void pack_all(bool trans_b, int n, int k, const float* b, int ldb, uint16_t* dst
 
 bool bf16_gemm_available() {
   static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bf16");
+                         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bf16") &&
+                         std::getenv("BLENDEDPC_GEMM") == nullptr;  // the BLAS path is fp32 only
   return ok;
 }
 
