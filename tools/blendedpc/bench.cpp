@@ -208,7 +208,20 @@ int run_bench(const BenchOptions& o) {
                   100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
   }
   // ---- attention alone: 64-wide heads over the upsampler's 4098 computed tokens
-  double t_att = 0, f_att = 0;
+  double t_att = 0, f_att = 0, t_att_full = 0, f_att_full = 0;
+  // the uncollapsed upstream sequence too (4353 tokens), as the target names it
+  {
+    const int at = ucfg.tokens(), aw = 512;
+    nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
+    std::vector<float> qkv(size_t(at) * 3 * aw), aout(size_t(at) * aw);
+    fill(qkv, 8, -1.f, 1.f);
+    nn::AttentionScratch sc;
+    t_att_full = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
+    f_att_full = 4.0 * at * double(at) * aw;
+    if (!o.json)
+      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm), target >= 70 %%\n", at,
+                  t_att_full, f_att_full / t_att_full / 1e9, 100 * f_att_full / t_att_full / 1e9 / sgemm);
+  }
   {
     const int at = ucfg.collapsed_tokens(), aw = 512;
     nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
@@ -453,6 +466,8 @@ int run_bench(const BenchOptions& o) {
     j["attention_s"] = t_att;
     j["attention_gflops"] = f_att / t_att / 1e9;
     j["attention_vs_sgemm"] = f_att / t_att / 1e9 / sgemm;
+    j["attention_4353_s"] = t_att_full;
+    j["attention_4353_vs_sgemm"] = f_att_full / t_att_full / 1e9 / sgemm;
     if (have_bf16) {
       j["bf16_inpaint_e_cfg_forward_s"] = t_cfg16;
       j["bf16_inpaint_e_deviation"] = dev_cfg16;
