@@ -309,11 +309,7 @@ void InpaintE::run(Mode mode, std::span<const float> x, std::span<const int> t,
       nn::attention(block_cfg_.attention(), qb, tk, s.attn.data() + size_t(b) * tk * w, s.att);
     }
     cb.c_proj.forward(s.attn.data(), rows, h, /*accumulate=*/true);
-    nn::BlockWeights mlp;
-    mlp.ln_2 = cb.ln_2;
-    mlp.mlp_fc = cb.mlp_c_fc;
-    mlp.mlp_proj = cb.mlp_c_proj;
-    nn::mlp_residual(mlp, block_cfg_, h, rows, s);
+    nn::mlp_residual(cb.ln_2, cb.mlp_c_fc, cb.mlp_c_proj, block_cfg_, h, rows, s);
     if (debug_)
       for (int b = 0; b < batch; ++b)
         debug_("after_ctrl_block_" + std::to_string(l), b, h + size_t(b) * tk * w, tk, w);

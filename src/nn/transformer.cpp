@@ -28,11 +28,16 @@ void BlockScratch::reserve(const BlockConfig& cfg, int max_tokens) {
   att.reserve(128, max_tokens);
 }
 
-void mlp_residual(const BlockWeights& w, const BlockConfig& cfg, float* h, int t, BlockScratch& s) {
-  w.ln_2.forward(h, t, s.x_ln.data());
-  w.mlp_fc.forward(s.x_ln.data(), t, s.mlp.data());
+void mlp_residual(const LayerNorm& ln_2, const Linear& mlp_fc, const Linear& mlp_proj, const BlockConfig& cfg,
+                  float* h, int t, BlockScratch& s) {
+  ln_2.forward(h, t, s.x_ln.data());
+  mlp_fc.forward(s.x_ln.data(), t, s.mlp.data());
   activate(cfg.act, s.mlp.data(), size_t(t) * cfg.mlp_width);
-  w.mlp_proj.forward(s.mlp.data(), t, h, /*accumulate=*/true);
+  mlp_proj.forward(s.mlp.data(), t, h, /*accumulate=*/true);
+}
+
+void mlp_residual(const BlockWeights& w, const BlockConfig& cfg, float* h, int t, BlockScratch& s) {
+  mlp_residual(w.ln_2, w.mlp_fc, w.mlp_proj, cfg, h, t, s);
 }
 
 void residual_block(const BlockWeights& w, const BlockConfig& cfg, float* h, int t, BlockScratch& s,

@@ -61,6 +61,8 @@ struct BlockScratch {
 
 // MLP part only: h += mlp_proj(act(mlp_fc(ln_2(h)))).
 void mlp_residual(const BlockWeights& w, const BlockConfig& cfg, float* h, int t, BlockScratch& s);
+void mlp_residual(const LayerNorm& ln_2, const Linear& mlp_fc, const Linear& mlp_proj, const BlockConfig& cfg,
+                  float* h, int t, BlockScratch& s);
 
 // The whole block, in place on h [T, W].
 void residual_block(const BlockWeights& w, const BlockConfig& cfg, float* h, int t, BlockScratch& s,
