@@ -30,6 +30,17 @@ int task_offsets(const AttentionSpec& spec, int h, int& ko, int& vo) {
   return h * dh;
 }
 
+// Scores [nb, nk] of queries qrow.. : + per-key log weights, causal mask.
+void bias_and_mask(float* s, int nb, int nk, int qrow, const float* key_log_weight, bool causal) {
+  for (int r = 0; r < nb; ++r) {
+    float* sr = s + size_t(r) * nk;
+    if (key_log_weight)
+      for (int j = 0; j < nk; ++j) sr[j] += key_log_weight[j];
+    if (causal)
+      for (int j = qrow + r + 1; j < nk; ++j) sr[j] = -INFINITY;
+  }
+}
+
 // Keys and values of every head packed once, shared by all query blocks; per
 // block: scores = q.k^T * scale (+ log weights, causal mask), exp without the
 // division, times the packed values, then each output row / its sum.
@@ -79,13 +90,7 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
       bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kh, 0.f, s, nk);
     else
       gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
-    for (int r = 0; r < nb; ++r) {
-      float* sr = s + size_t(r) * nk;
-      if (key_log_weight)
-        for (int j = 0; j < nk; ++j) sr[j] += key_log_weight[j];
-      if (spec.causal)
-        for (int j = qrow + r + 1; j < nk; ++j) sr[j] = -INFINITY;
-    }
+    bias_and_mask(s, nb, nk, qrow, key_log_weight, spec.causal);
     exp_rows_unnormalised(s, nb, nk, nk, sums);
     float* o = out + size_t(b0) * ldo + h * dh;
     if (bf16)
@@ -139,28 +144,14 @@ void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
   const int tasks = heads * nblocks;
   auto task = [&](int ti, float* s) {
     const int h = ti / nblocks, b0 = (ti % nblocks) * block;
-    int qo, ko, vo;
-    if (spec.layout == QkvLayout::PerHeadFused) {
-      qo = 3 * dh * h;  // per-head [q|k|v], point_e/models/transformer.py QKVMultiheadAttention
-      ko = qo + dh;
-      vo = qo + 2 * dh;
-    } else {
-      qo = h * dh;  // [all q | all k | all v], torch nn.MultiheadAttention in_proj
-      ko = w + h * dh;
-      vo = 2 * w + h * dh;
-    }
+    int ko, vo;
+    const int qo = task_offsets(spec, h, ko, vo);
     const int nb = std::min(block, tq - b0);
     const int qrow = q0 + b0;
     // Causal: queries qrow..qrow+nb-1 see keys < qrow+nb at most.
     const int nk = spec.causal ? std::min(t, qrow + nb) : t;
     gemm(false, true, nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, qkv + ko, ld, 0.f, s, nk);
-    for (int r = 0; r < nb; ++r) {
-      float* sr = s + size_t(r) * nk;
-      if (key_log_weight)
-        for (int j = 0; j < nk; ++j) sr[j] += key_log_weight[j];
-      if (spec.causal)
-        for (int j = qrow + r + 1; j < nk; ++j) sr[j] = -INFINITY;
-    }
+    bias_and_mask(s, nb, nk, qrow, key_log_weight, spec.causal);
     softmax_rows(s, nb, nk);
     gemm(false, false, nb, dh, nk, 1.f, s, nk, qkv + vo, ld, 0.f, out + size_t(b0) * ldo + h * dh, ldo);
   };

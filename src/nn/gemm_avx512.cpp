@@ -13,6 +13,7 @@
 // blocks added to C in order), whatever tile, thread or tail path computes it,
 // so results do not depend on the thread count or on how M and N are split.
 #include "gemm_avx512.hpp"
+#include "kernel_common.hpp"
 
 #include <immintrin.h>
 #include <omp.h>
@@ -27,36 +28,14 @@
 #include <new>
 #include <utility>
 
-#define BPC_AVX512 __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl,fma")))
 
 namespace bpc::nn::detail {
 
 namespace {
 
-constexpr int kMr = 12;    // rows per register tile (24 accumulators)
-constexpr int kNr = 32;    // columns per register tile (two zmm)
-constexpr int kKc = 256;   // K block: a packed B panel is kKc * kNr * 4 = 32 KiB (L1)
-constexpr int kMb = 120;   // rows of A packed per task (10 tiles): 120 KiB (L2)
-
-// A growable 64-byte aligned buffer; grows, never shrinks (no allocation once warm).
-struct AlignedBuf {
-  float* p = nullptr;
-  size_t cap = 0;
-  float* get(size_t n) {
-    if (n > cap) {
-      std::free(p);
-      cap = n;
-      p = static_cast<float*>(std::aligned_alloc(64, (n * sizeof(float) + 63) / 64 * 64));
-      if (!p) throw std::bad_alloc();
-    }
-    return p;
-  }
-  ~AlignedBuf() { std::free(p); }
-};
-
-thread_local AlignedBuf t_pack_a;
-thread_local AlignedBuf t_pack_b;  // B panels when the product runs on one thread
-AlignedBuf g_pack_b;               // shared B panels of the parallel path
+thread_local AlignedBuf<float> t_pack_a;
+thread_local AlignedBuf<float> t_pack_b;  // B panels when the product runs on one thread
+AlignedBuf<float> g_pack_b;               // shared B panels of the parallel path
 std::mutex g_pack_b_mutex;
 
 // Packs rows [i0, i0 + mb) x k-range [p0, p0 + kc) of op(A) into tiles of kMr
@@ -118,28 +97,8 @@ BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict 
       acc1[i] = _mm512_fmadd_ps(av, b1, acc1[i]);
     }
   }
-  const __mmask16 m0 = cols >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << cols) - 1);
-  const __mmask16 m1 = cols >= 32 ? __mmask16(0xFFFF) : cols <= 16 ? __mmask16(0) : __mmask16((1u << (cols - 16)) - 1);
-  const __m512 va = _mm512_set1_ps(alpha);
-  const __m512 vb = _mm512_set1_ps(first ? beta : 1.f);
-  const bool read_c = !(first && beta == 0.f);
-  const bool add_bias = first && bias;
-  const __m512 bias0 = add_bias ? _mm512_maskz_loadu_ps(m0, bias) : _mm512_setzero_ps();
-  const __m512 bias1 = add_bias ? _mm512_maskz_loadu_ps(m1, bias + 16) : _mm512_setzero_ps();
-  for (int i = 0; i < R && i < rows; ++i) {
-    float* cr = c + size_t(i) * ldc;
-    __m512 r0 = _mm512_mul_ps(va, acc0[i]), r1 = _mm512_mul_ps(va, acc1[i]);
-    if (add_bias) {
-      r0 = _mm512_add_ps(r0, bias0);
-      r1 = _mm512_add_ps(r1, bias1);
-    }
-    if (read_c) {
-      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cr), r0);
-      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cr + 16), r1);
-    }
-    _mm512_mask_storeu_ps(cr, m0, r0);
-    _mm512_mask_storeu_ps(cr + 16, m1, r1);
-  }
+  const TileStore st(cols, alpha, beta, first, bias);
+  for (int i = 0; i < R && i < rows; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 
 using TileFn = void (*)(int, const float*, const float*, float*, int, int, int, float, float, bool, const float*);
@@ -182,21 +141,8 @@ BPC_AVX512 void tile_direct(int kc, const float* __restrict a, int lda, const fl
       acc1[i] = _mm512_fmadd_ps(av, b1, acc1[i]);
     }
   }
-  const __mmask16 m0 = cols >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << cols) - 1);
-  const __mmask16 m1 = cols >= 32 ? __mmask16(0xFFFF) : cols <= 16 ? __mmask16(0) : __mmask16((1u << (cols - 16)) - 1);
-  const __m512 va = _mm512_set1_ps(alpha);
-  const __m512 vb = _mm512_set1_ps(first ? beta : 1.f);
-  const bool read_c = !(first && beta == 0.f);
-  for (int i = 0; i < R; ++i) {
-    float* cr = c + size_t(i) * ldc;
-    __m512 r0 = _mm512_mul_ps(va, acc0[i]), r1 = _mm512_mul_ps(va, acc1[i]);
-    if (read_c) {
-      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cr), r0);
-      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cr + 16), r1);
-    }
-    _mm512_mask_storeu_ps(cr, m0, r0);
-    _mm512_mask_storeu_ps(cr + 16, m1, r1);
-  }
+  const TileStore st(cols, alpha, beta, first, nullptr);
+  for (int i = 0; i < R; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 
 using DirectFn = void (*)(int, const float*, int, const float*, float*, int, int, float, float, bool);

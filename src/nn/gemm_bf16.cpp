@@ -10,6 +10,7 @@
 // operations whatever the tile, thread or split: results are reproducible and
 // independent of the thread count, like the fp32 path.
 #include "gemm_bf16.hpp"
+#include "kernel_common.hpp"
 
 #include <immintrin.h>
 #include <omp.h>
@@ -33,11 +34,6 @@ namespace bpc::nn::detail {
 
 namespace {
 
-constexpr int kMr = 12;
-constexpr int kNr = 32;
-constexpr int kKc = 256;  // even: k pairs never straddle a block
-constexpr int kMb = 120;
-
 // Round to nearest even (NaN stays NaN: quiet bit kept by the rounding add
 // only for non-NaN inputs).
 inline uint16_t to_bf16(float f) {
@@ -47,22 +43,6 @@ inline uint16_t to_bf16(float f) {
   u += 0x7fffu + ((u >> 16) & 1u);
   return uint16_t(u >> 16);
 }
-
-template <class T>
-struct AlignedBuf {
-  T* p = nullptr;
-  size_t cap = 0;
-  T* get(size_t n) {
-    if (n > cap) {
-      std::free(p);
-      cap = n;
-      p = static_cast<T*>(std::aligned_alloc(64, (n * sizeof(T) + 63) / 64 * 64));
-      if (!p) throw std::bad_alloc();
-    }
-    return p;
-  }
-  ~AlignedBuf() { std::free(p); }
-};
 
 thread_local AlignedBuf<uint32_t> t_pack_a;
 thread_local AlignedBuf<uint16_t> t_pack_b;
@@ -133,28 +113,8 @@ BPC_BF16 void tile(int kp, const uint32_t* __restrict a, int lda, const uint16_t
       acc1[i] = _mm512_dpbf16_ps(acc1[i], av, b1);
     }
   }
-  const __mmask16 m0 = cols >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << cols) - 1);
-  const __mmask16 m1 = cols >= 32 ? __mmask16(0xFFFF) : cols <= 16 ? __mmask16(0) : __mmask16((1u << (cols - 16)) - 1);
-  const __m512 va = _mm512_set1_ps(alpha);
-  const __m512 vb = _mm512_set1_ps(first ? beta : 1.f);
-  const bool read_c = !(first && beta == 0.f);
-  const bool add_bias = first && bias;
-  const __m512 bias0 = add_bias ? _mm512_maskz_loadu_ps(m0, bias) : _mm512_setzero_ps();
-  const __m512 bias1 = add_bias ? _mm512_maskz_loadu_ps(m1, bias + 16) : _mm512_setzero_ps();
-  for (int i = 0; i < R; ++i) {
-    float* cr = c + size_t(i) * ldc;
-    __m512 r0 = _mm512_mul_ps(va, acc0[i]), r1 = _mm512_mul_ps(va, acc1[i]);
-    if (add_bias) {
-      r0 = _mm512_add_ps(r0, bias0);
-      r1 = _mm512_add_ps(r1, bias1);
-    }
-    if (read_c) {
-      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cr), r0);
-      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cr + 16), r1);
-    }
-    _mm512_mask_storeu_ps(cr, m0, r0);
-    _mm512_mask_storeu_ps(cr + 16, m1, r1);
-  }
+  const TileStore st(cols, alpha, beta, first, bias);
+  for (int i = 0; i < R; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 
 using TileFn = void (*)(int, const uint32_t*, int, const uint16_t*, float*, int, int, float, float, bool, const float*);

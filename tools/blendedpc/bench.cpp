@@ -208,32 +208,22 @@ int run_bench(const BenchOptions& o) {
                   100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
   }
   // ---- attention alone: 64-wide heads over the upsampler's 4098 computed tokens
-  double t_att = 0, f_att = 0, t_att_full = 0, f_att_full = 0;
-  // the uncollapsed upstream sequence too (4353 tokens), as the target names it
-  {
-    const int at = ucfg.tokens(), aw = 512;
-    nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
-    std::vector<float> qkv(size_t(at) * 3 * aw), aout(size_t(at) * aw);
-    fill(qkv, 8, -1.f, 1.f);
-    nn::AttentionScratch sc;
-    t_att_full = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
-    f_att_full = 4.0 * at * double(at) * aw;
-    if (!o.json)
-      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm), target >= 70 %%\n", at,
-                  t_att_full, f_att_full / t_att_full / 1e9, 100 * f_att_full / t_att_full / 1e9 / sgemm);
-  }
-  {
-    const int at = ucfg.collapsed_tokens(), aw = 512;
+  // (the uncollapsed upstream sequence too, 4353 tokens, as the target names it)
+  auto time_attention = [&](int at, double& secs, double& flop) {
+    const int aw = 512;
     nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
     std::vector<float> qkv(size_t(at) * 3 * aw), aout(size_t(at) * aw);
     fill(qkv, 7, -1.f, 1.f);
     nn::AttentionScratch sc;
-    t_att = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
-    f_att = 4.0 * at * double(at) * aw;
+    secs = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
+    flop = 4.0 * at * double(at) * aw;
     if (!o.json)
       std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm), target >= 70 %%\n", at,
-                  t_att, f_att / t_att / 1e9, 100 * f_att / t_att / 1e9 / sgemm);
-  }
+                  secs, flop / secs / 1e9, 100 * flop / secs / 1e9 / sgemm);
+  };
+  double t_att = 0, f_att = 0, t_att_full = 0, f_att_full = 0;
+  time_attention(ucfg.tokens(), t_att_full, f_att_full);
+  time_attention(ucfg.collapsed_tokens(), t_att, f_att);
 
   // ---- the same forwards with bf16 products (the fast profile), and how far they move
   const nn::Precision user_precision = nn::precision();
