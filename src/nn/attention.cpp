@@ -90,8 +90,9 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
       bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kh, 0.f, s, nk);
     else
       gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
-    bias_and_mask(s, nb, nk, qrow, key_log_weight, spec.causal);
-    exp_rows_unnormalised(s, nb, nk, nk, sums);
+    // the log weights are added inside the exp pass (one pass fewer over the scores) unless masked
+    if (spec.causal) bias_and_mask(s, nb, nk, qrow, key_log_weight, true);
+    exp_rows_unnormalised(s, nb, nk, nk, sums, spec.causal ? nullptr : key_log_weight);
     float* o = out + size_t(b0) * ldo + h * dh;
     if (bf16)
       bf16_gemm_prepacked(nb, dh, nk, dh, t, 1.f, s, nk, vh, 0.f, o, ldo);

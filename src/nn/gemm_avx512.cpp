@@ -5,8 +5,9 @@
 // OPENBLAS_CORETYPE there, since that build's AVX-512 kernels are not trusted
 // on them), which is half of what the cores can do. This is a plain
 // GotoBLAS-style product: C is cut into MR x NR register tiles, K into blocks
-// of kKc, B is packed once per K block and shared by the threads, each thread
-// packs its own A rows.
+// of kKc, B is packed once per K block and shared by the threads; A is read
+// in place or (transposed, or rows 4 KiB apart) packed by each thread for its
+// own rows.
 //
 // Reproducibility: every element of C is the same sequence of fused
 // multiply-adds over k in increasing order (restarting at each K block, the
@@ -39,29 +40,39 @@ AlignedBuf<float> g_pack_b;               // shared B panels of the parallel pat
 std::mutex g_pack_b_mutex;
 
 // Packs rows [i0, i0 + mb) x k-range [p0, p0 + kc) of op(A) into tiles of kMr
-// rows: tile t holds kc groups of kMr values (row-padded with zeros).
-void pack_a(const float* a, int lda, bool trans, int i0, int mb, int p0, int kc, float* dst) {
+// rows: tile t holds kc groups of kMr values (row-padded with zeros). Rows of
+// A (no transpose) go through 16 x 16 register transposes, 16 k at a time.
+BPC_AVX512 void pack_a(const float* a, int lda, bool trans, int i0, int mb, int p0, int kc, float* dst) {
+  static_assert(kMr <= 16, "one transpose covers a tile's rows");
   for (int t0 = 0; t0 < mb; t0 += kMr) {
     const int rows = std::min(kMr, mb - t0);
     float* d = dst + size_t(t0) * kc;
     if (!trans) {
-      for (int r = 0; r < rows; ++r) {
-        const float* src = a + size_t(i0 + t0 + r) * lda + p0;
-        for (int p = 0; p < kc; ++p) d[size_t(p) * kMr + r] = src[p];
+      const __mmask16 out = __mmask16((1u << kMr) - 1);
+      for (int pb = 0; pb < kc; pb += 16) {
+        const int w = std::min(16, kc - pb);
+        const __mmask16 in = w == 16 ? __mmask16(0xFFFF) : __mmask16((1u << w) - 1);
+        __m512 r[16];
+        for (int i = 0; i < 16; ++i)
+          r[i] = i < rows ? _mm512_maskz_loadu_ps(in, a + size_t(i0 + t0 + i) * lda + p0 + pb) : _mm512_setzero_ps();
+        transpose16(r);
+        for (int q = 0; q < w; ++q) _mm512_mask_storeu_ps(d + size_t(pb + q) * kMr, out, r[q]);
       }
-    } else {
-      for (int p = 0; p < kc; ++p) {
-        const float* src = a + size_t(p0 + p) * lda + i0 + t0;
-        for (int r = 0; r < rows; ++r) d[size_t(p) * kMr + r] = src[r];
-      }
+      continue;
+    }
+    for (int p = 0; p < kc; ++p) {
+      const float* src = a + size_t(p0 + p) * lda + i0 + t0;
+      for (int r = 0; r < rows; ++r) d[size_t(p) * kMr + r] = src[r];
     }
     for (int r = rows; r < kMr; ++r)
       for (int p = 0; p < kc; ++p) d[size_t(p) * kMr + r] = 0.f;
   }
 }
 
-// Packs columns [j0, j0 + kNr) (clipped to n) x k-range of op(B): kc rows of kNr.
-void pack_b_panel(const float* b, int ldb, bool trans, int n, int j0, int p0, int kc, float* dst) {
+// Packs columns [j0, j0 + kNr) (clipped to n) x k-range of op(B): kc rows of
+// kNr. op(B) = B^T (rows of B are columns of op(B)) goes through 16 x 16
+// register transposes.
+BPC_AVX512 void pack_b_panel(const float* b, int ldb, bool trans, int n, int j0, int p0, int kc, float* dst) {
   const int cols = std::min(kNr, n - j0);
   if (!trans) {
     for (int p = 0; p < kc; ++p) {
@@ -70,13 +81,18 @@ void pack_b_panel(const float* b, int ldb, bool trans, int n, int j0, int p0, in
       std::memcpy(d, src, sizeof(float) * cols);
       for (int c = cols; c < kNr; ++c) d[c] = 0.f;
     }
-  } else {
-    for (int c = 0; c < cols; ++c) {
-      const float* src = b + size_t(j0 + c) * ldb + p0;
-      for (int p = 0; p < kc; ++p) dst[size_t(p) * kNr + c] = src[p];
+    return;
+  }
+  for (int pb = 0; pb < kc; pb += 16) {
+    const int w = std::min(16, kc - pb);
+    const __mmask16 in = w == 16 ? __mmask16(0xFFFF) : __mmask16((1u << w) - 1);
+    for (int h = 0; h < kNr; h += 16) {
+      __m512 r[16];
+      for (int i = 0; i < 16; ++i)
+        r[i] = h + i < cols ? _mm512_maskz_loadu_ps(in, b + size_t(j0 + h + i) * ldb + p0 + pb) : _mm512_setzero_ps();
+      transpose16(r);
+      for (int q = 0; q < w; ++q) _mm512_storeu_ps(dst + size_t(pb + q) * kNr + h, r[q]);
     }
-    for (int c = cols; c < kNr; ++c)
-      for (int p = 0; p < kc; ++p) dst[size_t(p) * kNr + c] = 0.f;
   }
 }
 
@@ -86,11 +102,13 @@ template <int R>
 BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict b, float* c, int ldc, int rows,
                      int cols, float alpha, float beta, bool first, const float* bias) {
   __m512 acc0[R], acc1[R];
+  #pragma GCC unroll 16
   for (int i = 0; i < R; ++i) acc0[i] = acc1[i] = _mm512_setzero_ps();
   for (int p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_loadu_ps(b + size_t(p) * kNr);
     const __m512 b1 = _mm512_loadu_ps(b + size_t(p) * kNr + 16);
     const float* ap = a + size_t(p) * kMr;
+    #pragma GCC unroll 16
     for (int i = 0; i < R; ++i) {
       const __m512 av = _mm512_set1_ps(ap[i]);
       acc0[i] = _mm512_fmadd_ps(av, b0, acc0[i]);
@@ -98,6 +116,7 @@ BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict 
     }
   }
   const TileStore st(cols, alpha, beta, first, bias);
+  #pragma GCC unroll 16
   for (int i = 0; i < R && i < rows; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 
@@ -110,67 +129,76 @@ constexpr auto make_tiles(std::integer_sequence<int, R...>) {
 // short tile costs only its rows, and each element is computed as in a full one.
 constexpr auto kTiles = make_tiles(std::make_integer_sequence<int, kMr>{});
 
-// Rows [i0, i0 + mb) of C for one K block, against packed B (all n panels).
-void rows_block(const Gemm& g, int i0, int mb, int p0, int kc, const float* bp, float* ap) {
-  pack_a(g.a, g.lda, g.trans_a, i0, mb, p0, kc, ap);
-  const bool first = p0 == 0;
-  const int panels = (g.n + kNr - 1) / kNr;
-  for (int jp = 0; jp < panels; ++jp) {
-    const float* b = bp + size_t(jp) * kc * kNr;
-    const int j0 = jp * kNr, cols = std::min(kNr, g.n - j0);
-    for (int t0 = 0; t0 < mb; t0 += kMr) {
-      const int rows = std::min(kMr, mb - t0);
-      kTiles[rows - 1](kc, ap + size_t(t0) * kc, b, g.c + size_t(i0 + t0) * g.ldc + j0, g.ldc, rows, cols, g.alpha,
-                       g.beta, first, g.bias ? g.bias + j0 : nullptr);
-    }
-  }
-}
-
 // As tile<R>, with A read in place: row i at a + i * lda, k contiguous.
 template <int R>
 BPC_AVX512 void tile_direct(int kc, const float* __restrict a, int lda, const float* __restrict b, float* c, int ldc,
-                            int cols, float alpha, float beta, bool first) {
+                            int cols, float alpha, float beta, bool first, const float* bias) {
   __m512 acc0[R], acc1[R];
+  #pragma GCC unroll 16
   for (int i = 0; i < R; ++i) acc0[i] = acc1[i] = _mm512_setzero_ps();
   for (int p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_loadu_ps(b + size_t(p) * kNr);
     const __m512 b1 = _mm512_loadu_ps(b + size_t(p) * kNr + 16);
+    #pragma GCC unroll 16
     for (int i = 0; i < R; ++i) {
       const __m512 av = _mm512_set1_ps(a[size_t(i) * lda + p]);
       acc0[i] = _mm512_fmadd_ps(av, b0, acc0[i]);
       acc1[i] = _mm512_fmadd_ps(av, b1, acc1[i]);
     }
   }
-  const TileStore st(cols, alpha, beta, first, nullptr);
+  const TileStore st(cols, alpha, beta, first, bias);
+  #pragma GCC unroll 16
   for (int i = 0; i < R; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 
-using DirectFn = void (*)(int, const float*, int, const float*, float*, int, int, float, float, bool);
+using DirectFn = void (*)(int, const float*, int, const float*, float*, int, int, float, float, bool, const float*);
 template <int... R>
 constexpr auto make_direct(std::integer_sequence<int, R...>) {
   return std::array<DirectFn, sizeof...(R)>{&tile_direct<R + 1>...};
 }
 constexpr auto kDirect = make_direct(std::make_integer_sequence<int, kMr>{});
 
-// exp on 16 lanes: 2^n * p(r), n = round(x / ln 2), |r| <= ln 2 / 2, Cephes'
-// expf polynomial (about 1 ulp); lanes below -87.3 (incl. -inf: masked keys)
-// give exactly 0.
-BPC_AVX512 inline __m512 exp16(__m512 x) {
-  const __mmask16 live = _mm512_cmp_ps_mask(x, _mm512_set1_ps(-87.3f), _CMP_GE_OQ);
-  x = _mm512_max_ps(x, _mm512_set1_ps(-87.3f));
-  const __m512 n = _mm512_roundscale_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
-                                        _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m512 r = _mm512_fnmadd_ps(n, _mm512_set1_ps(0.693359375f), x);
-  r = _mm512_fnmadd_ps(n, _mm512_set1_ps(-2.12194440e-4f), r);
-  __m512 p = _mm512_set1_ps(1.9875691500e-4f);
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.3981999507e-3f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(8.3334519073e-3f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(4.1665795894e-2f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.6666665459e-1f));
-  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(5.0000001201e-1f));
-  p = _mm512_fmadd_ps(p, _mm512_mul_ps(r, r), r);
-  p = _mm512_add_ps(p, _mm512_set1_ps(1.f));
-  return _mm512_maskz_scalef_ps(live, p, n);
+// Rows [i0, i0 + mb) of C for one K block, against packed B (all n panels).
+// A without transpose is read in place (rows contiguous in k), unless its
+// rows are a multiple of 4 KiB apart: then the 12 rows of a tile fall in the
+// same L1 sets (measured: [4098, 2048] x [2048, 512] runs 10 % slower in
+// place, [4098, 512] x [512, 512] 10 % faster) and A is packed first, as a
+// transposed A always is. Both tile kinds do the same fused multiply-adds.
+void rows_block(const Gemm& g, int i0, int mb, int p0, int kc, const float* bp, float* ap) {
+  const bool direct = !g.trans_a && size_t(g.lda) * sizeof(float) % 4096 != 0;
+  if (!direct) pack_a(g.a, g.lda, g.trans_a, i0, mb, p0, kc, ap);
+  const bool first = p0 == 0;
+  const int panels = (g.n + kNr - 1) / kNr;
+  for (int jp = 0; jp < panels; ++jp) {
+    const float* b = bp + size_t(jp) * kc * kNr;
+    const int j0 = jp * kNr, cols = std::min(kNr, g.n - j0);
+    const float* bias = g.bias ? g.bias + j0 : nullptr;
+    for (int t0 = 0; t0 < mb; t0 += kMr) {
+      const int rows = std::min(kMr, mb - t0);
+      float* c = g.c + size_t(i0 + t0) * g.ldc + j0;
+      if (direct)
+        kDirect[rows - 1](kc, g.a + size_t(i0 + t0) * g.lda + p0, g.lda, b, c, g.ldc, cols, g.alpha, g.beta, first, bias);
+      else
+        kTiles[rows - 1](kc, ap + size_t(t0) * kc, b, c, g.ldc, rows, cols, g.alpha, g.beta, first, bias);
+    }
+  }
+}
+
+// 2^x on 16 lanes: 2^n * p(r), n = round(x), r = x - n (exact), |r| <= 1/2,
+// p Cephes' exp2f polynomial (relative error below 1e-7 on [-1/2, 1/2]);
+// lanes below -126 (incl. -inf: masked keys) give exactly 0.
+BPC_AVX512 inline __m512 exp2_16(__m512 x) {
+  const __mmask16 live = _mm512_cmp_ps_mask(x, _mm512_set1_ps(-126.f), _CMP_GE_OQ);
+  const __m512 n = _mm512_roundscale_ps(x, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m512 r = _mm512_sub_ps(x, n);
+  __m512 p = _mm512_set1_ps(1.535336188319500e-4f);
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.339887440266574e-3f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(9.618437357674640e-3f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(5.550332471162809e-2f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(2.402264791363012e-1f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(6.931472028550421e-1f));
+  p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.f));
+  return _mm512_maskz_scalef_ps(live, p, n);  // masked lanes: 0 (their NaN from -inf - -inf dropped)
 }
 
 }  // namespace
@@ -203,30 +231,39 @@ void gemm_prepacked(int m, int n, int k, float alpha, const float* a, int lda, c
       const int j0 = jp * kNr, cols = std::min(kNr, n - j0);
       for (int i0 = 0; i0 < m; i0 += kMr) {
         const int rows = std::min(kMr, m - i0);
-        kDirect[rows - 1](kc, a + size_t(i0) * lda + p0, lda, b, c + size_t(i0) * ldc + j0, ldc, cols, alpha, beta, first);
+        kDirect[rows - 1](kc, a + size_t(i0) * lda + p0, lda, b, c + size_t(i0) * ldc + j0, ldc, cols, alpha, beta, first,
+                          nullptr);
       }
     }
   }
 }
 
-BPC_AVX512 void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums) {
+BPC_AVX512 void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums, const float* add) {
   const int full = cols / 16, rem = cols % 16;
   const __mmask16 tail = __mmask16((1u << rem) - 1);
+  const __m512 log2e = _mm512_set1_ps(1.44269504088896341f);
+  // x (+ add), the same float sum in both passes
+  auto value = [&](const float* xr, int j, __mmask16 m) BPC_AVX512 {
+    __m512 v = _mm512_maskz_loadu_ps(m, xr + 16 * j);
+    if (add) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, add + 16 * j));
+    return v;
+  };
   for (int r = 0; r < rows; ++r) {
     float* xr = x + size_t(r) * ld;
     __m512 mx = _mm512_set1_ps(-INFINITY);
-    for (int j = 0; j < full; ++j) mx = _mm512_max_ps(mx, _mm512_loadu_ps(xr + 16 * j));
-    if (rem) mx = _mm512_max_ps(mx, _mm512_mask_loadu_ps(_mm512_set1_ps(-INFINITY), tail, xr + 16 * full));
+    for (int j = 0; j < full; ++j) mx = _mm512_max_ps(mx, value(xr, j, 0xFFFF));
+    if (rem) mx = _mm512_mask_max_ps(mx, tail, mx, value(xr, full, tail));
     const float m = _mm512_reduce_max_ps(mx);
-    const __m512 vm = _mm512_set1_ps(m);
+    // e^(v - m) = 2^(v * log2 e - m * log2 e), one fused multiply-subtract
+    const __m512 vm = _mm512_set1_ps(m == -INFINITY ? 0.f : m * 1.44269504088896341f);
     __m512 acc = _mm512_setzero_ps();
     for (int j = 0; j < full; ++j) {
-      const __m512 e = exp16(_mm512_sub_ps(_mm512_loadu_ps(xr + 16 * j), vm));
+      const __m512 e = exp2_16(_mm512_fmsub_ps(value(xr, j, 0xFFFF), log2e, vm));
       _mm512_storeu_ps(xr + 16 * j, e);
       acc = _mm512_add_ps(acc, e);
     }
     if (rem) {
-      const __m512 e = _mm512_maskz_mov_ps(tail, exp16(_mm512_sub_ps(_mm512_maskz_loadu_ps(tail, xr + 16 * full), vm)));
+      const __m512 e = _mm512_maskz_mov_ps(tail, exp2_16(_mm512_fmsub_ps(value(xr, full, tail), log2e, vm)));
       _mm512_mask_storeu_ps(xr + 16 * full, tail, e);
       acc = _mm512_add_ps(acc, e);
     }

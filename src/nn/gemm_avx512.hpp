@@ -36,9 +36,10 @@ void pack_b(bool trans_b, int n, int k, const float* b, int ldb, float* dst);  /
 void gemm_prepacked(int m, int n, int k, float alpha, const float* a, int lda, const PackedB& bp, float beta,
                     float* c, int ldc);
 
-// Row-wise x <- exp(x - max(x)) and sums[r] = sum of row r (lanes in a fixed
-// order); -inf entries give 0. The caller divides by the sum.
-void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums);
+// Row-wise v = x (+ add, one value per column), x <- exp(v - max(v)) and
+// sums[r] = sum of row r (lanes in a fixed order); -inf entries give 0. The
+// caller divides by the sum.
+void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums, const float* add = nullptr);
 
 // Runs on the OpenMP threads when called outside a parallel region, on the
 // calling thread inside one.

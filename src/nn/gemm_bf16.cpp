@@ -103,10 +103,12 @@ template <int R>
 BPC_BF16 void tile(int kp, const uint32_t* __restrict a, int lda, const uint16_t* __restrict b, float* c, int ldc,
                    int cols, float alpha, float beta, bool first, const float* bias) {
   __m512 acc0[R], acc1[R];
+  #pragma GCC unroll 16
   for (int i = 0; i < R; ++i) acc0[i] = acc1[i] = _mm512_setzero_ps();
   for (int q = 0; q < kp; ++q) {
     const __m512bh b0 = (__m512bh)_mm512_loadu_si512(b + size_t(q) * 2 * kNr);
     const __m512bh b1 = (__m512bh)_mm512_loadu_si512(b + size_t(q) * 2 * kNr + 32);
+    #pragma GCC unroll 16
     for (int i = 0; i < R; ++i) {
       const __m512bh av = (__m512bh)_mm512_set1_epi32(int(a[size_t(i) * lda + q]));
       acc0[i] = _mm512_dpbf16_ps(acc0[i], av, b0);
@@ -114,6 +116,7 @@ BPC_BF16 void tile(int kp, const uint32_t* __restrict a, int lda, const uint16_t
     }
   }
   const TileStore st(cols, alpha, beta, first, bias);
+  #pragma GCC unroll 16
   for (int i = 0; i < R; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 

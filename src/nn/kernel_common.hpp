@@ -9,6 +9,12 @@
 
 #define BPC_AVX512 __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl,fma")))
 
+// GCC 12 warns "__Y may be used uninitialized" wherever an intrinsic passes
+// _mm512_undefined_ps() as its merge source (shuffle_f32x4, roundscale,
+// reduce_max, ...): a false positive, GCC bug 105593. Only the two kernel
+// files include this header.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 namespace bpc::nn::detail {
 
 constexpr int kMr = 12;   // rows per register tile (24 accumulators)
@@ -32,6 +38,31 @@ struct AlignedBuf {
   }
   ~AlignedBuf() { std::free(p); }
 };
+
+// In-register transpose of a 16 x 16 block: r[i] lane j <- r[j] lane i.
+BPC_AVX512 inline void transpose16(__m512* r) {
+  __m512 t[16];
+  for (int i = 0; i < 16; i += 2) {  // pairs of rows interleaved
+    t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
+    t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
+  }
+  for (int i = 0; i < 16; i += 4) {  // 4 x 4 blocks within each 128-bit lane
+    r[i] = _mm512_shuffle_ps(t[i], t[i + 2], 0x44);
+    r[i + 1] = _mm512_shuffle_ps(t[i], t[i + 2], 0xEE);
+    r[i + 2] = _mm512_shuffle_ps(t[i + 1], t[i + 3], 0x44);
+    r[i + 3] = _mm512_shuffle_ps(t[i + 1], t[i + 3], 0xEE);
+  }
+  for (int i = 0; i < 4; ++i) {  // then the 128-bit lanes themselves
+    t[i] = _mm512_shuffle_f32x4(r[i], r[i + 4], 0x88);
+    t[i + 4] = _mm512_shuffle_f32x4(r[i], r[i + 4], 0xDD);
+    t[i + 8] = _mm512_shuffle_f32x4(r[i + 8], r[i + 12], 0x88);
+    t[i + 12] = _mm512_shuffle_f32x4(r[i + 8], r[i + 12], 0xDD);
+  }
+  for (int i = 0; i < 8; ++i) {
+    r[i] = _mm512_shuffle_f32x4(t[i], t[i + 8], 0x88);
+    r[i + 8] = _mm512_shuffle_f32x4(t[i], t[i + 8], 0xDD);
+  }
+}
 
 // Stores one row of a 32-wide tile: C = alpha * acc (+ bias) (+ beta * C), the
 // columns beyond `cols` untouched. first: the first K block (beta and bias

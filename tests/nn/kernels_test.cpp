@@ -205,9 +205,12 @@ TEST(Gemm, MatchesTheDefinitionForEveryShapeAndTransposition) {
   for (const auto& cs : cases)
     for (int ta = 0; ta < 2; ++ta)
       for (int tb = 0; tb < 2; ++tb)
-        for (float beta : {0.f, 0.5f}) {
+        for (float beta : {0.f, 0.5f})
+        // rows of A a multiple of 4 KiB apart too: the AVX-512 kernel packs such an A instead of reading it in place
+        for (bool lda_4k : {false, true}) {
           const int m = cs.m, n = cs.n, k = cs.k;
-          const int lda = (ta ? m : k) + 3, ldb = (tb ? k : n) + 5, ldc = n + 7;
+          const int lda = lda_4k ? ((ta ? m : k) / 1024 + 1) * 1024 : (ta ? m : k) + 3;
+          const int ldb = (tb ? k : n) + 5, ldc = n + 7;
           auto a = randv(size_t(ta ? k : m) * lda, ++seed), b = randv(size_t(tb ? n : k) * ldb, ++seed);
           auto c = randv(size_t(m) * ldc, ++seed);
           auto c0 = c;
@@ -232,8 +235,28 @@ TEST(Gemm, MatchesTheDefinitionForEveryShapeAndTransposition) {
               const double err = std::fabs(c[size_t(i) * ldc + j] - ref) / (1e-30 + mag + std::fabs(ref));
               worst = std::max(worst, err);
             }
-          EXPECT_LT(worst, 4e-6 * std::sqrt(double(k))) << m << "x" << n << "x" << k << " ta " << ta << " tb " << tb;
+          EXPECT_LT(worst, 4e-6 * std::sqrt(double(k))) << m << "x" << n << "x" << k << " ta " << ta << " tb " << tb
+                                                         << " lda " << lda;
         }
+}
+
+// A read in place and A packed are the same fused multiply-adds in the same
+// order: the same bits.
+TEST(Gemm, PackedAndInPlaceAGiveTheSameBits) {
+  if (gemm_backend() != "avx512") GTEST_SKIP() << "a property of our AVX-512 kernel; backend " << gemm_backend();
+  const int m = 150, n = 70, k = 700;
+  std::vector<float> first;
+  for (int lda : {k + 3, 1024}) {
+    auto a0 = randv(size_t(m) * k, 5), b = randv(size_t(n) * k, 6);
+    std::vector<float> a(size_t(m) * lda, 0.f), c(size_t(m) * n);
+    for (int i = 0; i < m; ++i)
+      for (int p = 0; p < k; ++p) a[size_t(i) * lda + p] = a0[size_t(i) * k + p];
+    gemm(false, true, m, n, k, 1.f, a.data(), lda, b.data(), k, 0.f, c.data(), n);
+    if (first.empty())
+      first = c;
+    else
+      EXPECT_EQ(0, std::memcmp(first.data(), c.data(), sizeof(float) * c.size())) << "lda " << lda;
+  }
 }
 
 TEST(Gemm, ZeroKScalesC) {
