@@ -359,7 +359,7 @@ def main(argv=None):
     ap.add_argument("--engine", choices=["py", "cpp", "both"], default="py",
                     help="who runs the edits: PyTorch, the C++ engine on --models (fast), or both")
     ap.add_argument("--shapes", type=int, default=10)
-    ap.add_argument("--seg-shapes", type=int, default=30)
+    ap.add_argument("--seg-shapes", type=int, default=30, help="held-out shapes per category for segmentation (0: skip)")
     ap.add_argument("--steps", type=int, default=64)
     ap.add_argument("--t-r", type=int, default=20)
     ap.add_argument("--guidance", type=float, default=3.0)
@@ -405,7 +405,7 @@ def main(argv=None):
               "difference| %.2f, same pass/fail on %.0f%% of the pairs" % (
                   100 * same_sign, summary["py_vs_cpp"]["median_abs_fraction_diff"],
                   100 * summary["py_vs_cpp"]["pass_agreement"]))
-    seg = seg_accuracy(a, segs, N) if segs else {}
+    seg = seg_accuracy(a, segs, N) if segs and a.seg_shapes > 0 else {}
     if seg:
         print("\nSegmentation (held-out shapes, %d points):" % N)
         for c, r in seg.items():
