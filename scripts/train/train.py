@@ -10,6 +10,10 @@
       ((0,0,0) and RGB 255, spec A.4), x_start = the target; with probability 0.1
       per step a COPY batch (text "COPY", guidance = the cloud itself, unmasked);
       text dropout 0.5 (the CLIP vector zeroed, the guidance kept); Adam.
+      --text-aux W adds W x an auxiliary cross-entropy on the text vectors (a
+      linear head telling the prompts' (attribute, direction) classes apart,
+      not exported) so the jointly trained tower cannot collapse; a resumed
+      run may switch it on (RESUME_OVERRIDES).
   train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
       The PointNet part segmenter of one category (spec D.1, D.2: NLL on
       log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
@@ -49,7 +53,30 @@ def default_config():
                 text_width=128, text_layers=3, text_heads=2, merges=4000,
                 batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
-                categories="chair,table,lamp", attributes="all", dense=2048)
+                categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0)
+
+
+# Config values a resumed run may change (the rest define the model or the data stream).
+RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip")
+
+# Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
+# direction) or COPY. A linear head on the text vector is trained to tell them apart, so the
+# jointly trained text tower cannot collapse to one vector for every prompt (the first run's
+# tower gave cosine 0.99 between "thinner seat" and "thicker seat"). Training only: the head
+# is not exported, the engine runs the text tower alone.
+def aux_classes():
+    out = []
+    for attr, (cat, part, key, how) in F.ATTRIBUTES.items():
+        if how == "mul":
+            dirs = [-1, 1]
+        else:
+            dirs = sorted({d for (k, d) in F.ADJECTIVES if k == key}, key=str)
+        out += [(attr, str(d)) for d in dirs]
+    return out + [("COPY", "")]
+
+
+AUX_CLASSES = aux_classes()
+AUX_INDEX = {c: i for i, c in enumerate(AUX_CLASSES)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -90,8 +117,10 @@ def make_batch(source, tok, step, cfg):
     x0 = np.zeros((B, 6, N), np.float32)
     g = np.zeros((B, 6, N), np.float32)
     tokens = np.zeros((B, bpe.CONTEXT), np.int64)
+    aux = np.zeros(B, np.int64)
     for b in range(B):
-        src, tgt, mask, prompt, _ = source.example(step * B + b)
+        src, tgt, mask, prompt, pair = source.example(step * B + b)
+        aux[b] = AUX_INDEX[("COPY", "") if copy else (pair["attribute"], str(pair["direction"]))]
         gs = to_pointe_raw(src)
         if copy:  # spec A.8: texts = COPY, guidance = the shape itself, unmasked
             x0[b], g[b], prompt = gs, gs, F.COPY_PROMPT
@@ -104,7 +133,7 @@ def make_batch(source, tok, step, cfg):
     t = rs.choice(1024, size=B, replace=False)  # distinct t per batch element (A.8)
     drop = rs.uniform(size=B) < cfg["text_drop"]
     noise = rs.standard_normal((B, 6, N)).astype(np.float32)
-    return dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy)
+    return dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy, aux=aux)
 
 
 _W = {}
@@ -194,8 +223,14 @@ def train_inpaint(a):
     state = None
     if a.resume and os.path.exists(ck_path):
         state = torch.load(ck_path, map_location="cpu")
-        cfg = state["config"]
+        cfg = dict(default_config(), **state["config"])  # keys added since the run began: their defaults
         print("resuming %s at step %d (%.1f min trained)" % (ck_path, state["step"], state["seconds"] / 60))
+        for k in RESUME_OVERRIDES:
+            v = getattr(a, k, None)
+            if v is not None and v != cfg[k]:
+                print("  %s: %s -> %s from step %d" % (k, cfg[k], v, state["step"]))
+                cfg.setdefault("changes", []).append(dict(step=state["step"], key=k, old=cfg[k], new=v))
+                cfg[k] = v
     else:
         if a.resume:
             print("no checkpoint at %s: starting fresh" % ck_path)
@@ -212,15 +247,28 @@ def train_inpaint(a):
     clip.to(dev)
     params = list(net.parameters()) + list(clip.parameters())
     opt = torch.optim.Adam(params, lr=cfg["lr"])
+    aux = torch.nn.Linear(cfg["embed_dim"], len(AUX_CLASSES)).to(dev) if cfg["text_aux"] > 0 or (
+        state and state.get("aux")) else None
     ema = Ema([net, clip], cfg["ema"]) if cfg["ema"] > 0 else None
     step, seconds = 0, 0.0
     if state:
         net.load_state_dict(state["model"])
         clip.load_state_dict(state["text"])
-        opt.load_state_dict(state["optimizer"])
+        if aux is not None and state.get("aux"):
+            aux.load_state_dict(state["aux"])
+        # the aux head is the optimizer's second parameter group once it exists
+        if aux is not None and len(state["optimizer"]["param_groups"]) == 2:
+            opt.add_param_group({"params": list(aux.parameters())})
+            opt.load_state_dict(state["optimizer"])
+        else:
+            opt.load_state_dict(state["optimizer"])
+            if aux is not None:
+                opt.add_param_group({"params": list(aux.parameters())})
         if ema and state.get("ema"):
             ema.shadow = state["ema"]
         step, seconds = state["step"], state["seconds"]
+    if aux is not None and not state:
+        opt.add_param_group({"params": list(aux.parameters())})
     if ema:
         ema.shadow = [{k: v.to(dev) for k, v in sh.items()} for sh in ema.shadow]
     diff = M.Diffusion(1024)
@@ -236,6 +284,7 @@ def train_inpaint(a):
     def checkpoint():
         save_atomic(dict(config=cfg, merges=merges, step=step, seconds=seconds, model=net.state_dict(),
                          text=clip.state_dict(), optimizer=opt.state_dict(),
+                         aux=aux.state_dict() if aux is not None else None,
                          ema=[{k: v.cpu() for k, v in sh.items()} for sh in ema.shadow] if ema else None),
                     ck_path)
         print("checkpoint %s at step %d" % (ck_path, step), flush=True)
@@ -244,7 +293,7 @@ def train_inpaint(a):
     log = open(os.path.join(out, "log.jsonl"), "a")
     t_start = t_session = time.time()
     t_ckpt = t_start
-    acc = dict(loss=0.0, mse=0.0, vb=0.0, n=0, copy=0, data=0.0, t0=time.time())
+    acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, n=0, copy=0, data=0.0, t0=time.time())
     net.train()
     clip.train()
     while True:
@@ -261,17 +310,26 @@ def train_inpaint(a):
         t = torch.from_numpy(bt["t"]).long().to(dev)
         noise = torch.from_numpy(bt["noise"]).to(dev)
         keep = torch.from_numpy(~bt["drop"]).float().to(dev)[:, None]
-        emb = M.text_vectors(clip, tokens) * keep  # text dropout: the CLIP vector zeroed (A.8)
+        tv = M.text_vectors(clip, tokens)
+        emb = tv * keep  # text dropout: the CLIP vector zeroed (A.8)
         x_t = diff.q_sample(x0, t, noise)
         outp = net(x_t, t, emb, g)
         mse, vb = diff.training_losses(outp, x0, x_t, t, noise)
         loss = (mse + vb).mean()
+        aux_loss = torch.zeros(())
+        if aux is not None and cfg["text_aux"] > 0:  # on every prompt, dropped or not
+            aux_loss = torch.nn.functional.cross_entropy(aux(tv), torch.from_numpy(bt["aux"]).to(dev))
+            loss = loss + cfg["text_aux"] * aux_loss
         for grp in opt.param_groups:
             grp["lr"] = lr_at(step, cfg)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if cfg["grad_clip"] > 0:
-            torch.nn.utils.clip_grad_norm_(params, cfg["grad_clip"])
+            if aux is None:
+                torch.nn.utils.clip_grad_norm_(params, cfg["grad_clip"])
+            else:  # the text loss's gradients must not scale Inpaint-E's down: clipped apart
+                torch.nn.utils.clip_grad_norm_(list(net.parameters()), cfg["grad_clip"])
+                torch.nn.utils.clip_grad_norm_(list(clip.parameters()) + list(aux.parameters()), cfg["grad_clip"])
         opt.step()
         if ema:
             ema.update([net, clip], step)
@@ -279,20 +337,21 @@ def train_inpaint(a):
         acc["loss"] += float(loss)
         acc["mse"] += float(mse.mean())
         acc["vb"] += float(vb.mean())
+        acc["aux"] += float(aux_loss)
         acc["n"] += 1
         acc["copy"] += int(bt["copy"])
         if step % a.log_every == 0 or step == 1:
             now = time.time()
             n = acc["n"]
-            rec = dict(step=step, loss=acc["loss"] / n, mse=acc["mse"] / n, vb=acc["vb"] / n,
+            rec = dict(step=step, loss=acc["loss"] / n, mse=acc["mse"] / n, vb=acc["vb"] / n, text_aux=acc["aux"] / n,
                        copy_steps=acc["copy"], lr=lr_at(step - 1, cfg), sec_per_step=(now - acc["t0"]) / n,
                        data_sec_per_step=acc["data"] / n, minutes=(seconds + now - t_start) / 60)
             log.write(json.dumps(rec) + "\n")
             log.flush()
-            print("step %6d  loss %.4f  mse %.4f  vb %.4f  %.3f s/step (data %.3f)  %.1f min"
-                  % (step, rec["loss"], rec["mse"], rec["vb"], rec["sec_per_step"], rec["data_sec_per_step"],
-                     rec["minutes"]), flush=True)
-            acc = dict(loss=0.0, mse=0.0, vb=0.0, n=0, copy=0, data=0.0, t0=now)
+            print("step %6d  loss %.4f  mse %.4f  vb %.4f  text-aux %.3f  %.3f s/step (data %.3f)  %.1f min"
+                  % (step, rec["loss"], rec["mse"], rec["vb"], rec["text_aux"], rec["sec_per_step"],
+                     rec["data_sec_per_step"], rec["minutes"]), flush=True)
+            acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, n=0, copy=0, data=0.0, t0=now)
         if time.time() - t_ckpt >= a.ckpt_minutes * 60:
             seconds += time.time() - t_start
             t_start = time.time()
