@@ -101,6 +101,19 @@ def segment(seg, pts_shapetalk):
     return lp[0].argmax(-1).numpy()
 
 
+def text_separation(clip, tok, attributes):
+    """Cosine between the text vectors of each pair's two canonical prompts ("thinner seat" vs
+    "thicker seat"): near 1, the text tower does not tell the directions apart."""
+    out = {}
+    for attr in attributes:
+        cat, part, key, how = F.ATTRIBUTES[attr]
+        if how != "mul":
+            continue
+        v = text_vec(clip, tok, [F.canonical_prompt(cat, part, key, d) for d in (-1, 1)])
+        out[attr] = float(v[0] @ v[1])
+    return out
+
+
 def build_cases(a, n_points):
     """Held-out cases: for each attribute, --shapes sources, both directions."""
     cases = []
@@ -393,6 +406,9 @@ def main(argv=None):
     print("\nmodel: %s  (N = %d, steps %d, t_r %d, guidance %g, mode %s, seed %d, %d cases)"
           % (src, N, a.steps, a.t_r, a.guidance, a.mode, a.seed, len(cases)))
     summary = {eng: summarize(cases, eng, a) for eng in engines}
+    sep = text_separation(clip, tok, a.attributes)
+    print("\ntext vectors, cosine between the two directions' prompts (1 = not told apart):\n  " +
+          ", ".join("%s %.3f" % kv for kv in sep.items()))
     if len(engines) == 2:
         fr = [(c["py"]["fraction"], c["cpp"]["fraction"]) for c in cases]
         same_sign = float(np.mean([np.sign(p) == np.sign(q) for p, q in fr]))
@@ -419,7 +435,8 @@ def main(argv=None):
     if pngs:
         print("renders: %d PNGs in %s (input left, edit right)" % (len(pngs), os.path.join(a.out, "renders")))
     res = dict(model=src, points=N, steps=a.steps, t_r=a.t_r, guidance=a.guidance, mode=a.mode, seed=a.seed,
-               shapes=a.shapes, engines=engines, summary=summary, segmentation=seg, renders=pngs, timing=timing,
+               shapes=a.shapes, engines=engines, summary=summary, segmentation=seg, text_separation=sep,
+               renders=pngs, timing=timing,
                cases=[dict(attribute=c["attr"], direction=c["dir"], shape=c["shape"], prompt=c["prompt"],
                            points_edited=int(c["mask"].sum()), **{e: c[e] for e in engines}) for c in cases],
                chamfer="symmetric mean Euclidean NN distance, ShapeTalk frame; copy_gd = squared x1000 (spec C.2)")
