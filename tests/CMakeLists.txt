@@ -27,6 +27,11 @@ if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/convert)
   add_subdirectory(convert)
 endif()
 
+# The demo-model trainer's export against the engine (label convert).
+if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/train)
+  add_subdirectory(train)
+endif()
+
 # eval: its CLI tests (tests/eval/eval_cli_test.cpp) run the real executable on
 # tiny weights; the Slurm test (label slurm) drives scripts/slurm/ on a
 # single-node localhost cluster and skips (exit 77) where Slurm cannot run.

@@ -1,0 +1,11 @@
+# The demo-model trainer (scripts/train): a few training steps, export, and the
+# C++ engine against PyTorch on the exported files (label convert: Python with
+# Debian's python3-torch; skipped, exit 77, without it).
+if(NOT TARGET bpc-forward OR NOT TARGET blendedpc)
+  return()
+endif()
+add_test(NAME train.TrainedFilesRunTheSameInTheEngine
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_export.sh $<TARGET_FILE:bpc-forward> $<TARGET_FILE:blendedpc>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.TrainedFilesRunTheSameInTheEngine PROPERTIES LABELS "convert" TIMEOUT 600
+                     SKIP_RETURN_CODE 77)

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The demo-model pipeline (scripts/train, issue 9) end to end at a few steps:
+# the generator's self-checks, train.py (Inpaint-E + text tower with the
+# auxiliary text loss, resumed once; the three segmenters), export.py, then
+# check_cpp.py: the exported files run the same networks in the C++ engine as
+# in PyTorch (tokenizer ids, forwards, segmenter labels, a whole blended edit).
+# Usage: train_export.sh BPC_FORWARD BLENDEDPC   (from the project root)
+# Exit 77 (skipped): /usr/bin/python3 lacks torch or numpy.
+set -euo pipefail
+bpc_forward=$1
+blendedpc=$2
+py=/usr/bin/python3
+if ! "$py" -c "import torch, numpy" 2>/dev/null; then
+  echo "skipped: $py lacks torch or numpy (Debian python3-torch, python3-numpy)"
+  exit 77
+fi
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+export OMP_NUM_THREADS=1
+"$py" scripts/train/furniture.py check
+"$py" scripts/train/train.py inpaint --out "$tmp/run" --steps 2 --text-aux 0.1 --log-every 1
+"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1
+for c in chair table lamp; do
+  "$py" scripts/train/train.py seg --category "$c" --out "$tmp/run" --steps 2
+done
+"$py" scripts/train/export.py --run "$tmp/run" --out "$tmp/models"
+"$py" scripts/train/check_cpp.py --models "$tmp/models" --bpc-forward "$bpc_forward" --randomized \
+  --blendedpc "$blendedpc" --edit-steps 8
