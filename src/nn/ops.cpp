@@ -139,26 +139,18 @@ void LayerNorm::forward(const float* x, int rows, float* y, int ldx, int ldy) co
     float* yr = y + size_t(r) * ldy;
     // Sums in double over 8 fixed lanes, then the lanes in order: vectorises,
     // and the order (so the rounding) never depends on alignment or threads.
-    double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-    int i = 0;
-    for (; i + 8 <= dim; i += 8)
-      for (int k = 0; k < 8; ++k) lane[k] += double(xr[i + k]);
-    for (int k = 0; i < dim; ++i, ++k) lane[k] += double(xr[i]);
-    double s = 0;
-    for (double l : lane) s += l;
-    const double mean = s / dim;
-    double vl[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-    for (i = 0; i + 8 <= dim; i += 8)
-      for (int k = 0; k < 8; ++k) {
-        const double d = double(xr[i + k]) - mean;
-        vl[k] += d * d;
-      }
-    for (int k = 0; i < dim; ++i, ++k) {
-      const double d = double(xr[i]) - mean;
-      vl[k] += d * d;
-    }
-    double v = 0;
-    for (double l : vl) v += l;
+    auto lane_sum = [&](auto term) {
+      double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      int i = 0;
+      for (; i + 8 <= dim; i += 8)
+        for (int k = 0; k < 8; ++k) lane[k] += term(double(xr[i + k]));
+      for (int k = 0; i < dim; ++i, ++k) lane[k] += term(double(xr[i]));
+      double s = 0;
+      for (double l : lane) s += l;
+      return s;
+    };
+    const double mean = lane_sum([](double x) { return x; }) / dim;
+    const double v = lane_sum([mean](double x) { return (x - mean) * (x - mean); });
     const float rstd = float(1.0 / std::sqrt(v / dim + double(eps)));
     const float m = float(mean);
     for (int i = 0; i < dim; ++i) yr[i] = (xr[i] - m) * rstd * weight[i] + bias[i];

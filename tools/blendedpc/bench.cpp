@@ -256,7 +256,7 @@ int run_bench(const BenchOptions& o) {
   const int64_t full_up_calls = 2 * kSteps - 1;
   const double floor_flop = double(full_base_calls) * f_cfg + double(full_up_calls) * f_up;
   double edit_s = 0, edit_base_call_s = 0, edit_up_call_s = 0, edit_measured_s = 0;
-  double sgemm_before = 0, sgemm_after = 0, sgemm_edit = 0;
+  double sgemm_before = 0, sgemm_after = 0, sgemm_edit = 0, floor_s = 0, floor_fastest_s = 0;
   int edit_steps = 0;
   std::vector<std::pair<std::string, double>> knob_seconds;
   struct KnobDeviation {
@@ -313,6 +313,8 @@ int run_bench(const BenchOptions& o) {
     edit_measured_s = measure(nn::Precision::F32, edit_base_call_s, edit_up_call_s);
     sgemm_after = sgemm_gflops();
     sgemm_edit = 0.5 * (sgemm_before + sgemm_after);
+    floor_s = floor_flop / (sgemm_edit * 1e9);
+    floor_fastest_s = floor_flop / (std::max({sgemm, sgemm_before, sgemm_after}) * 1e9);
     edit_s = edit_steps == kSteps && eo.t_r == kTr
                  ? edit_measured_s
                  : edit_base_call_s * double(full_base_calls) + edit_up_call_s * double(full_up_calls);
@@ -324,14 +326,12 @@ int run_bench(const BenchOptions& o) {
                   edit_steps == kSteps ? "" : " extrapolated from a shorter run", edit_s, edit_s / 60);
       std::printf("  measured %d steps per stage in %.1f s: %.3f s per Inpaint-E call, %.3f s per upsampler call\n",
                   edit_steps, edit_measured_s, edit_base_call_s, edit_up_call_s);
-      const double strict = std::max({sgemm, sgemm_before, sgemm_after});
       std::printf("  sgemm probes: %.1f GFLOP/s at the start, %.1f right before the edit, %.1f right after%s\n", sgemm,
                   sgemm_before, sgemm_after,
                   std::abs(sgemm_before - sgemm_after) > 0.05 * sgemm_edit ? " (the machine's speed moved: ratio uncertain)" : "");
       std::printf("  fp32 floor (%.1f TFLOP at the mean of the probes around the edit, %.1f GFLOP/s): %.1f s -> %.2fx the floor"
                   " (%.2fx against the fastest probe)\n",
-                  floor_flop / 1e12, sgemm_edit, floor_flop / (sgemm_edit * 1e9), edit_s / (floor_flop / (sgemm_edit * 1e9)),
-                  edit_s / (floor_flop / (strict * 1e9)));
+                  floor_flop / 1e12, sgemm_edit, floor_s, edit_s / floor_s, edit_s / floor_fastest_s);
       std::printf("  official flow (copy + edit runs, both upsampled) ~3960 s: %.2fx faster; its edit run alone ~1990 s: %.2fx\n",
                   3960 / edit_s, 1990 / edit_s);
       std::printf("  fast-profile knobs (per-call times measured in each precision; bf16 %.3f s / %.3f s per call):\n",
@@ -462,9 +462,9 @@ int run_bench(const BenchOptions& o) {
       j["edit_upsampler_call_s"] = edit_up_call_s;
       j["sgemm_gflops_before_edit"] = sgemm_before;
       j["sgemm_gflops_after_edit"] = sgemm_after;
-      j["fp32_floor_s"] = floor_flop / (sgemm_edit * 1e9);
-      j["edit_vs_floor"] = edit_s / (floor_flop / (sgemm_edit * 1e9));
-      j["edit_vs_floor_fastest_probe"] = edit_s / (floor_flop / (std::max({sgemm, sgemm_before, sgemm_after}) * 1e9));
+      j["fp32_floor_s"] = floor_s;
+      j["edit_vs_floor"] = edit_s / floor_s;
+      j["edit_vs_floor_fastest_probe"] = edit_s / floor_fastest_s;
       j["speedup_vs_official_flow"] = 3960 / edit_s;
       for (auto& [name, secs] : knob_seconds) j["knobs"][name] = {{"edit_s", secs}, {"speedup_vs_official_flow", 3960 / secs}};
     }
