@@ -54,6 +54,11 @@ def part_of(category, name):
     return None
 
 
+def triangle_part(category, tri):
+    """The part a triangle's group names, else its material's, else None."""
+    return part_of(category, tri[3]) or part_of(category, tri[4])
+
+
 def read_obj(path):
     """Vertices [V, 3] and triangles [(i, j, k, group)] of an OBJ; a face's group is the part
     name of its `g`/`o` group if that names a part, else of its `usemtl` material."""
@@ -86,11 +91,7 @@ def sample_mesh(verts, tris, category, n, rng):
     b = verts[[t[1] for t in tris]]
     c = verts[[t[2] for t in tris]]
     area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    labels = []
-    for t in tris:
-        p = part_of(category, t[3]) or part_of(category, t[4])
-        labels.append(F.part_label(category, p) if p else -1)
-    labels = np.asarray(labels)
+    labels = np.asarray([F.part_label(category, p) if p else -1 for p in (triangle_part(category, t) for t in tris)])
     pick = rng.choice(len(tris), size=n, p=area / area.sum())
     u, v = rng.random(n), rng.random(n)
     flip = u + v > 1
@@ -132,7 +133,7 @@ def main():
             verts, tris = read_obj(path)
             if not tris:
                 continue
-            named = sorted({p for t in tris for p in (part_of(cat, t[3]) or part_of(cat, t[4]),) if p})
+            named = sorted({p for p in (triangle_part(cat, t) for t in tris) if p})
             if len(named) < 2:
                 continue
             rng = np.random.default_rng(a.seed)
