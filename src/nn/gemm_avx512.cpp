@@ -96,10 +96,14 @@ BPC_AVX512 void pack_b_panel(const float* b, int ldb, bool trans, int n, int j0,
   }
 }
 
-// C tile (rows x cols valid) (=|+=) alpha * Apanel * Bpanel.
-// first: this is the first K block, C = alpha*acc + beta*C (beta 0: C not read).
-template <int R>
-BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict b, float* c, int ldc, int rows,
+// C tile (R rows x cols valid) (=|+=) alpha * A * Bpanel, R accumulator rows:
+// a short tile costs only its rows, and each element is computed as in a full
+// one. first: this is the first K block, C = alpha*acc + beta*C (beta 0: C not
+// read). A is read packed (pack_a: kc groups of kMr, a[p * kMr + i]; lda
+// unused) or, kInPlace, in place (row i at a + i * lda, k contiguous); both
+// do the same fused multiply-adds in the same order.
+template <int R, bool kInPlace>
+BPC_AVX512 void tile(int kc, const float* __restrict a, int lda, const float* __restrict b, float* c, int ldc,
                      int cols, float alpha, float beta, bool first, const float* bias) {
   __m512 acc0[R], acc1[R];
   #pragma GCC unroll 16
@@ -107,41 +111,9 @@ BPC_AVX512 void tile(int kc, const float* __restrict a, const float* __restrict 
   for (int p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_loadu_ps(b + size_t(p) * kNr);
     const __m512 b1 = _mm512_loadu_ps(b + size_t(p) * kNr + 16);
-    const float* ap = a + size_t(p) * kMr;
     #pragma GCC unroll 16
     for (int i = 0; i < R; ++i) {
-      const __m512 av = _mm512_set1_ps(ap[i]);
-      acc0[i] = _mm512_fmadd_ps(av, b0, acc0[i]);
-      acc1[i] = _mm512_fmadd_ps(av, b1, acc1[i]);
-    }
-  }
-  const TileStore st(cols, alpha, beta, first, bias);
-  #pragma GCC unroll 16
-  for (int i = 0; i < R && i < rows; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
-}
-
-using TileFn = void (*)(int, const float*, const float*, float*, int, int, int, float, float, bool, const float*);
-template <int... R>
-constexpr auto make_tiles(std::integer_sequence<int, R...>) {
-  return std::array<TileFn, sizeof...(R)>{&tile<R + 1>...};
-}
-// tiles[r - 1] computes a tile of r valid rows with r accumulator rows: a
-// short tile costs only its rows, and each element is computed as in a full one.
-constexpr auto kTiles = make_tiles(std::make_integer_sequence<int, kMr>{});
-
-// As tile<R>, with A read in place: row i at a + i * lda, k contiguous.
-template <int R>
-BPC_AVX512 void tile_direct(int kc, const float* __restrict a, int lda, const float* __restrict b, float* c, int ldc,
-                            int cols, float alpha, float beta, bool first, const float* bias) {
-  __m512 acc0[R], acc1[R];
-  #pragma GCC unroll 16
-  for (int i = 0; i < R; ++i) acc0[i] = acc1[i] = _mm512_setzero_ps();
-  for (int p = 0; p < kc; ++p) {
-    const __m512 b0 = _mm512_loadu_ps(b + size_t(p) * kNr);
-    const __m512 b1 = _mm512_loadu_ps(b + size_t(p) * kNr + 16);
-    #pragma GCC unroll 16
-    for (int i = 0; i < R; ++i) {
-      const __m512 av = _mm512_set1_ps(a[size_t(i) * lda + p]);
+      const __m512 av = _mm512_set1_ps(kInPlace ? a[size_t(i) * lda + p] : a[size_t(p) * kMr + i]);
       acc0[i] = _mm512_fmadd_ps(av, b0, acc0[i]);
       acc1[i] = _mm512_fmadd_ps(av, b1, acc1[i]);
     }
@@ -151,12 +123,14 @@ BPC_AVX512 void tile_direct(int kc, const float* __restrict a, int lda, const fl
   for (int i = 0; i < R; ++i) st.row(c + size_t(i) * ldc, acc0[i], acc1[i]);
 }
 
-using DirectFn = void (*)(int, const float*, int, const float*, float*, int, int, float, float, bool, const float*);
-template <int... R>
-constexpr auto make_direct(std::integer_sequence<int, R...>) {
-  return std::array<DirectFn, sizeof...(R)>{&tile_direct<R + 1>...};
+using TileFn = void (*)(int, const float*, int, const float*, float*, int, int, float, float, bool, const float*);
+template <bool kInPlace, int... R>
+constexpr auto make_tiles(std::integer_sequence<int, R...>) {
+  return std::array<TileFn, sizeof...(R)>{&tile<R + 1, kInPlace>...};
 }
-constexpr auto kDirect = make_direct(std::make_integer_sequence<int, kMr>{});
+// k...Tiles[r - 1]: the tile of r rows.
+constexpr auto kPackedTiles = make_tiles<false>(std::make_integer_sequence<int, kMr>{});
+constexpr auto kInPlaceTiles = make_tiles<true>(std::make_integer_sequence<int, kMr>{});
 
 // Rows [i0, i0 + mb) of C for one K block, against packed B (all n panels).
 // A without transpose is read in place (rows contiguous in k), unless its
@@ -177,9 +151,10 @@ void rows_block(const Gemm& g, int i0, int mb, int p0, int kc, const float* bp, 
       const int rows = std::min(kMr, mb - t0);
       float* c = g.c + size_t(i0 + t0) * g.ldc + j0;
       if (direct)
-        kDirect[rows - 1](kc, g.a + size_t(i0 + t0) * g.lda + p0, g.lda, b, c, g.ldc, cols, g.alpha, g.beta, first, bias);
+        kInPlaceTiles[rows - 1](kc, g.a + size_t(i0 + t0) * g.lda + p0, g.lda, b, c, g.ldc, cols, g.alpha, g.beta, first,
+                                bias);
       else
-        kTiles[rows - 1](kc, ap + size_t(t0) * kc, b, c, g.ldc, rows, cols, g.alpha, g.beta, first, bias);
+        kPackedTiles[rows - 1](kc, ap + size_t(t0) * kc, 0, b, c, g.ldc, cols, g.alpha, g.beta, first, bias);
     }
   }
 }
@@ -231,8 +206,8 @@ void gemm_prepacked(int m, int n, int k, float alpha, const float* a, int lda, c
       const int j0 = jp * kNr, cols = std::min(kNr, n - j0);
       for (int i0 = 0; i0 < m; i0 += kMr) {
         const int rows = std::min(kMr, m - i0);
-        kDirect[rows - 1](kc, a + size_t(i0) * lda + p0, lda, b, c + size_t(i0) * ldc + j0, ldc, cols, alpha, beta, first,
-                          nullptr);
+        kInPlaceTiles[rows - 1](kc, a + size_t(i0) * lda + p0, lda, b, c + size_t(i0) * ldc + j0, ldc, cols, alpha,
+                                beta, first, nullptr);
       }
     }
   }

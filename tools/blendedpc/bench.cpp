@@ -1,6 +1,7 @@
 // blendedpc bench: full-size random models in memory; times one Inpaint-E
 // forward on the CFG pair and one upsampler forward, with the machine's
 // sgemm rate on a model-shaped product measured in the same run.
+#include <cblas.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -26,6 +27,8 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/progress.hpp"
 #include "cli.hpp"
+
+extern "C" void openblas_set_num_threads(int);
 
 namespace bpc::cli {
 
@@ -125,6 +128,23 @@ double sgemm_gflops() {
   return 2.0 * m * n * k / s / 1e9;
 }
 
+// The same product through OpenBLAS with its own threads: the reference rate
+// issue 8 states the machine's fp32 floor in ("2-thread sgemm ~200 GFLOP/s,
+// OpenBLAS"). The engine never runs this path with more than one BLAS thread
+// (see core/threads.cpp), so the count is set back to 1 afterwards.
+double openblas_sgemm_gflops(int threads) {
+  const int m = 1026, k = 512, n = 1536;
+  std::vector<float> a(size_t(m) * k, 0.5f), b(size_t(n) * k, 0.25f), c(size_t(m) * n);
+  openblas_set_num_threads(threads);
+  auto run = [&] {
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n);
+  };
+  for (double t0 = now_s(); now_s() - t0 < 0.5;) run();
+  const double s = best_time(10, run);
+  openblas_set_num_threads(1);
+  return 2.0 * m * n * k / s / 1e9;
+}
+
 void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
   uint32_t s = seed * 2654435761u + 1;
   for (auto& x : v) {
@@ -143,7 +163,10 @@ int run_bench(const BenchOptions& o) {
     text::tiny_clip_text_weights(768, 12, 12, 768, text::learn_bpe_merges(text::default_prompt_corpus(), 200), 7)
         .write(clip_tmp);
   const double sgemm = sgemm_gflops();
-  if (!o.json) std::printf("cpu: %s, threads: %d, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s\n", cpu_model().c_str(), threads, nn::gemm_backend().c_str(), sgemm);
+  const double sgemm_blas = openblas_sgemm_gflops(threads);
+  if (!o.json)
+    std::printf("cpu: %s, threads: %d, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s (OpenBLAS, %d threads: %.1f)\n",
+                cpu_model().c_str(), threads, nn::gemm_backend().c_str(), sgemm, threads, sgemm_blas);
 
   // Inpaint-E at the real size (base40M-textvec + 12 control blocks); the
   // unused backbone.resblocks are not generated.
@@ -257,6 +280,7 @@ int run_bench(const BenchOptions& o) {
   const double floor_flop = double(full_base_calls) * f_cfg + double(full_up_calls) * f_up;
   double edit_s = 0, edit_base_call_s = 0, edit_up_call_s = 0, edit_measured_s = 0;
   double sgemm_before = 0, sgemm_after = 0, sgemm_edit = 0, floor_s = 0, floor_fastest_s = 0;
+  double blas_before = 0, blas_after = 0, floor_blas_s = 0;
   int edit_steps = 0;
   std::vector<std::pair<std::string, double>> knob_seconds;
   struct KnobDeviation {
@@ -309,11 +333,14 @@ int run_bench(const BenchOptions& o) {
     };
     // The machine's rate drifts (a shared host): probe again right before and
     // after the measured edit, and take the floor from those two.
+    blas_before = openblas_sgemm_gflops(threads);
     sgemm_before = sgemm_gflops();
     edit_measured_s = measure(nn::Precision::F32, edit_base_call_s, edit_up_call_s);
     sgemm_after = sgemm_gflops();
+    blas_after = openblas_sgemm_gflops(threads);
     sgemm_edit = 0.5 * (sgemm_before + sgemm_after);
     floor_s = floor_flop / (sgemm_edit * 1e9);
+    floor_blas_s = floor_flop / (0.5 * (blas_before + blas_after) * 1e9);
     floor_fastest_s = floor_flop / (std::max({sgemm, sgemm_before, sgemm_after}) * 1e9);
     edit_s = edit_steps == kSteps && eo.t_r == kTr
                  ? edit_measured_s
@@ -332,6 +359,9 @@ int run_bench(const BenchOptions& o) {
       std::printf("  fp32 floor (%.1f TFLOP at the mean of the probes around the edit, %.1f GFLOP/s): %.1f s -> %.2fx the floor"
                   " (%.2fx against the fastest probe)\n",
                   floor_flop / 1e12, sgemm_edit, floor_s, edit_s / floor_s, edit_s / floor_fastest_s);
+      std::printf("  fp32 floor at OpenBLAS's rate (issue 8's reference sgemm; %.1f / %.1f GFLOP/s around the edit): %.1f s"
+                  " -> %.2fx that floor\n",
+                  blas_before, blas_after, floor_blas_s, edit_s / floor_blas_s);
       std::printf("  official flow (copy + edit runs, both upsampled) ~3960 s: %.2fx faster; its edit run alone ~1990 s: %.2fx\n",
                   3960 / edit_s, 1990 / edit_s);
       std::printf("  fast-profile knobs (per-call times measured in each precision; bf16 %.3f s / %.3f s per call):\n",
@@ -444,6 +474,7 @@ int run_bench(const BenchOptions& o) {
     j["threads"] = threads;
     j["gemm"] = nn::gemm_backend();
     j["sgemm_gflops"] = sgemm;
+    j["sgemm_openblas_gflops"] = sgemm_blas;
     j["inpaint_e_cfg_forward_s"] = t_cfg;
     j["inpaint_e_cfg_forward_gflop"] = f_cfg / 1e9;
     j["inpaint_e_cfg_forward_gflops"] = f_cfg / t_cfg / 1e9;
@@ -465,6 +496,10 @@ int run_bench(const BenchOptions& o) {
       j["fp32_floor_s"] = floor_s;
       j["edit_vs_floor"] = edit_s / floor_s;
       j["edit_vs_floor_fastest_probe"] = edit_s / floor_fastest_s;
+      j["sgemm_openblas_gflops_before_edit"] = blas_before;
+      j["sgemm_openblas_gflops_after_edit"] = blas_after;
+      j["fp32_floor_openblas_s"] = floor_blas_s;
+      j["edit_vs_floor_openblas"] = edit_s / floor_blas_s;
       j["speedup_vs_official_flow"] = 3960 / edit_s;
       for (auto& [name, secs] : knob_seconds) j["knobs"][name] = {{"edit_s", secs}, {"speedup_vs_official_flow", 3960 / secs}};
     }
