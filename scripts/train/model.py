@@ -181,7 +181,7 @@ class TextAttention(nn.Module):
         h = self.heads
         q, k, v = F.linear(x, self.in_proj_weight, self.in_proj_bias).split(w, dim=-1)
         q, k, v = (z.view(b, t, h, w // h).transpose(1, 2) for z in (q, k, v))
-        s = torch.matmul(q / math.sqrt(w // h), k.transpose(-1, -2)) + mask
+        s = torch.matmul(q / math.sqrt(w // h), k.transpose(-1, -2)) + mask.to(q.dtype)
         o = torch.matmul(s.softmax(dim=-1), v).transpose(1, 2).reshape(b, t, w)
         return self.out_proj(o)
 

@@ -30,8 +30,10 @@ Use /usr/bin/python3 (Debian's python3-torch). --threads sets torch's intra-op
 threads (default 1).
 """
 import argparse
+import copy
 import json
 import os
+import signal
 import sys
 import time
 
@@ -53,11 +55,11 @@ def default_config():
                 text_width=128, text_layers=3, text_heads=2, merges=4000,
                 batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
-                categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0)
+                categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32")
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
-RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip")
+RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute")
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
 # direction) or COPY. A linear head on the text vector is trained to tell them apart, so the
@@ -184,6 +186,22 @@ def scaled(x_raw):
 # ---------------------------------------------------------------------------------------------
 # Checkpoints and logs
 
+class StopRequest:
+    """SIGINT / SIGTERM end the training loop after the current step, which then writes its
+    final checkpoint: an interrupted run loses nothing it has done."""
+
+    def __init__(self):
+        self.signal = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handler)
+
+    def _handler(self, signum, frame):
+        if self.signal is not None:  # a second signal: stop at once
+            raise KeyboardInterrupt
+        self.signal = signum
+        print("signal %d: stopping after this step" % signum, flush=True)
+
+
 def save_atomic(obj, path):
     tmp = path + ".tmp-%d" % os.getpid()
     torch.save(obj, tmp)
@@ -271,6 +289,19 @@ def train_inpaint(a):
         opt.add_param_group({"params": list(aux.parameters())})
     if ema:
         ema.shadow = [{k: v.to(dev) for k, v in sh.items()} for sh in ema.shadow]
+    # compute "bf16": forward and backward run on bfloat16 copies of the two networks (AVX512-BF16
+    # products; about 2x faster than fp32 on this CPU, and torch 1.13's CPU autocast cannot run
+    # these models). The fp32 weights stay the master copy: Adam, the EMA, the checkpoints and the
+    # export see only them; the copies are refreshed from them before every step, their gradients
+    # handed back in fp32, and the losses computed in fp32 from the bf16 outputs.
+    if cfg["compute"] not in ("fp32", "bf16"):
+        raise SystemExit("--compute: fp32 or bf16, not %r" % cfg["compute"])
+    if cfg["compute"] == "bf16":
+        net_c, clip_c = copy.deepcopy(net).bfloat16(), copy.deepcopy(clip).bfloat16()
+        pairs = list(zip(list(net_c.parameters()) + list(clip_c.parameters()), params))
+        cdt = torch.bfloat16
+    else:
+        net_c, clip_c, pairs, cdt = net, clip, [], torch.float32
     diff = M.Diffusion(1024)
     source = PairSource(cfg)
     n_params = sum(p.numel() for p in net.parameters())
@@ -291,15 +322,18 @@ def train_inpaint(a):
 
     batches = Batches(cfg, merges, source, tok, a.workers)
     log = open(os.path.join(out, "log.jsonl"), "a")
+    stop = StopRequest()
     t_start = t_session = time.time()
     t_ckpt = t_start
     acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, n=0, copy=0, data=0.0, t0=time.time())
-    net.train()
-    clip.train()
+    for m in (net, clip, net_c, clip_c):
+        m.train()
     while True:
         if a.steps and step >= a.steps:
             break
         if a.minutes and time.time() - t_session >= a.minutes * 60:
+            break
+        if stop.signal is not None:
             break
         td = time.time()
         bt = batches.get(step)
@@ -310,20 +344,26 @@ def train_inpaint(a):
         t = torch.from_numpy(bt["t"]).long().to(dev)
         noise = torch.from_numpy(bt["noise"]).to(dev)
         keep = torch.from_numpy(~bt["drop"]).float().to(dev)[:, None]
-        tv = M.text_vectors(clip, tokens)
-        emb = tv * keep  # text dropout: the CLIP vector zeroed (A.8)
+        if pairs:
+            with torch.no_grad():
+                for pc, p in pairs:
+                    pc.copy_(p)
+        tv = M.text_vectors(clip_c, tokens)
+        emb = tv * keep.to(cdt)  # text dropout: the CLIP vector zeroed (A.8)
         x_t = diff.q_sample(x0, t, noise)
-        outp = net(x_t, t, emb, g)
+        outp = net_c(x_t.to(cdt), t, emb, g.to(cdt)).float()
         mse, vb = diff.training_losses(outp, x0, x_t, t, noise)
         loss = (mse + vb).mean()
         aux_loss = torch.zeros(())
         if aux is not None and cfg["text_aux"] > 0:  # on every prompt, dropped or not
-            aux_loss = torch.nn.functional.cross_entropy(aux(tv), torch.from_numpy(bt["aux"]).to(dev))
+            aux_loss = torch.nn.functional.cross_entropy(aux(tv.float()), torch.from_numpy(bt["aux"]).to(dev))
             loss = loss + cfg["text_aux"] * aux_loss
         for grp in opt.param_groups:
             grp["lr"] = lr_at(step, cfg)
         opt.zero_grad(set_to_none=True)
         loss.backward()
+        for pc, p in pairs:
+            p.grad, pc.grad = (pc.grad.float() if pc.grad is not None else None), None
         if cfg["grad_clip"] > 0:
             if aux is None:
                 torch.nn.utils.clip_grad_norm_(params, cfg["grad_clip"])
@@ -405,6 +445,7 @@ def train_seg(a):
         step, seconds = state["step"], state["seconds"]
         print("resuming %s at step %d" % (ck_path, step))
     log = open(os.path.join(a.out, "seg-%s-log.jsonl" % cat), "a")
+    stop = StopRequest()
     t_start = t_ckpt = t_session = time.time()
 
     def checkpoint():
@@ -418,6 +459,8 @@ def train_seg(a):
         if a.steps and step >= a.steps:
             break
         if a.minutes and time.time() - t_session >= a.minutes * 60:
+            break
+        if stop.signal is not None:
             break
         X, Y = seg_batch(cfg, cat, step)
         X, Y = torch.from_numpy(X).to(dev), torch.from_numpy(Y).to(dev)

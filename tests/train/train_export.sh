@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The demo-model pipeline (scripts/train, issue 9) end to end at a few steps:
 # the generator's self-checks, train.py (Inpaint-E + text tower with the
-# auxiliary text loss, resumed once; the three segmenters), export.py, then
+# auxiliary text loss, resumed once with bf16 compute, then stopped by SIGTERM;
+# the three segmenters), export.py, then
 # check_cpp.py: the exported files run the same networks in the C++ engine as
 # in PyTorch (tokenizer ids, forwards, segmenter labels, a whole blended edit).
 # Usage: train_export.sh BPC_FORWARD BLENDEDPC   (from the project root)
@@ -19,7 +20,15 @@ trap 'rm -rf "$tmp"' EXIT
 export OMP_NUM_THREADS=1
 "$py" scripts/train/furniture.py check
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --steps 2 --text-aux 0.1 --log-every 1
-"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1
+"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1 --compute bf16
+# SIGTERM ends a run after its current step, with a final checkpoint.
+"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
+pid=$!
+for _ in $(seq 600); do grep -q '^step' "$tmp/term.log" && break; sleep 0.1; done
+kill -TERM "$pid"
+wait "$pid"
+"$py" -c "import sys, torch; s = torch.load(sys.argv[1])['step']; sys.exit(0 if s >= 4 else 'SIGTERM: checkpoint at step %d' % s)" \
+  "$tmp/run/ckpt.pt"
 for c in chair table lamp; do
   "$py" scripts/train/train.py seg --category "$c" --out "$tmp/run" --steps 2
 done
