@@ -20,8 +20,9 @@ Reported (table on stdout, everything in OUT/eval.json):
     The part's attribute is measured on the output's edited points (furniture.MEASURES)
     and compared with the source and the true target: "right" = moved in the
     prompted direction, "half" = moved by >= 50 % of the true difference;
-    acceptance: half in >= 9 of 10 per direction, kept-region Chamfer <= the COPY
-    Chamfer of the same sources ("kept" and "copy" columns, means over the row).
+    acceptance: half in >= 9 of 10 per direction, and the kept region's Chamfer to
+    the input <= the COPY pass's on the same sources and points ("kept" vs
+    "copy-kept", means over the row; "copy-all" is the COPY's whole-shape Chamfer).
   * segmentation: point accuracy of the PointNet segmenters on held-out shapes
     (acceptance >= 90 %); with --bpc-forward also the C++ segmenter's labels.
   * --cpp: the same edits through the C++ engine (`blendedpc edit` on the exported
@@ -149,6 +150,7 @@ def measure_case(c, out_pts, copy_pts=None):
              half=bool(frac >= 0.5), kept_chamfer=chamfer(out_pts[~m], c["src"][~m])[0])
     if copy_pts is not None:
         r["copy_chamfer"], r["copy_gd"] = chamfer(copy_pts, c["src"])
+        r["copy_kept_chamfer"] = chamfer(copy_pts[~m], c["src"][~m])[0]
     return r
 
 
@@ -340,8 +342,8 @@ def summarize(cases, eng, a):
           % (copy_all, same_all, copy_all / same_all, "PASS" if ok_copy else "fail"))
     rows = []
     print("\n[%s] edits (%d shapes per direction; the attribute measured on the edited points):" % (tag, a.shapes))
-    print("  %-20s %-3s %-30s %6s %6s %8s %7s %7s %5s" % ("attribute", "dir", "prompt", "right", ">=50%", "med.frac",
-                                                          "kept", "copy", ""))
+    print("  %-20s %-3s %-30s %6s %6s %8s %7s %9s %9s %5s" % ("attribute", "dir", "prompt", "right", ">=50%",
+                                                             "med.frac", "kept", "copy-kept", "copy-all", ""))
     all_pass = True
     for attr in a.attributes:
         for d in (-1, 1):
@@ -351,17 +353,20 @@ def summarize(cases, eng, a):
             half = sum(r["half"] for r in rs)
             medf = float(np.median([r["fraction"] for r in rs]))
             kept = float(np.mean([r["kept_chamfer"] for r in rs]))
-            # Each attribute has its own held-out sources, whose reconstructions
-            # differ: the kept region is held to the COPY Chamfer of the same
-            # sources (whole shapes), not to the mean over all categories.
+            # The kept region is held to the COPY pass on the same sources and
+            # the same points: its kept region (a region's Chamfer differs from
+            # the whole shape's: thin legs reconstruct worse than a seat).
+            # The whole-shape COPY Chamfer of the same sources is printed too.
             copy_row = float(np.mean([r["copy_chamfer"] for r in rs]))
-            ok = half >= int(np.ceil(0.9 * len(rs))) and kept <= copy_row
+            copy_kept = float(np.mean([r["copy_kept_chamfer"] for r in rs]))
+            ok = half >= int(np.ceil(0.9 * len(rs))) and kept <= copy_kept
             all_pass &= ok
             rows.append(dict(attribute=attr, direction=d, prompt=cs[0]["prompt"], right=right, half=half, n=len(rs),
-                             median_fraction=medf, kept_chamfer=kept, copy_chamfer_same_sources=copy_row, passed=ok))
-            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %8.2f %7.4f %7.4f %5s"
+                             median_fraction=medf, kept_chamfer=kept, copy_kept_chamfer=copy_kept,
+                             copy_chamfer_same_sources=copy_row, passed=ok))
+            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %8.2f %7.4f %9.4f %9.4f %5s"
                   % (attr, "-" if d < 0 else "+", cs[0]["prompt"][:30], right, len(rs), half, len(rs), medf, kept,
-                     copy_row, "PASS" if ok else "fail"))
+                     copy_kept, copy_row, "PASS" if ok else "fail"))
     return dict(copy_chamfer=copy_cd, copy_chamfer_all=copy_all, same_category_chamfer=same,
                 same_category_chamfer_all=same_all, copy_pass=ok_copy, edits=rows, edits_pass=all_pass)
 

@@ -2,9 +2,9 @@
 # The demo-model pipeline (scripts/train, issue 9) end to end at a few steps:
 # the generator's self-checks, train.py (Inpaint-E + text tower with the
 # auxiliary text loss, resumed once with bf16 compute, then stopped by SIGTERM;
-# the three segmenters), export.py, then
-# check_cpp.py: the exported files run the same networks in the C++ engine as
-# in PyTorch (tokenizer ids, forwards, segmenter labels, a whole blended edit).
+# the three segmenters), export.py, check_cpp.py (the exported files run the
+# same networks in the C++ engine as in PyTorch: tokenizer ids, forwards,
+# segmenter labels, a whole blended edit), then a smoke run of evaluate.py.
 # Usage: train_export.sh BPC_FORWARD BLENDEDPC   (from the project root)
 # Exit 77 (skipped): /usr/bin/python3 lacks torch or numpy.
 set -euo pipefail
@@ -35,3 +35,15 @@ done
 "$py" scripts/train/export.py --run "$tmp/run" --out "$tmp/models"
 "$py" scripts/train/check_cpp.py --models "$tmp/models" --bpc-forward "$bpc_forward" --randomized \
   --blendedpc "$blendedpc" --edit-steps 8
+# The acceptance evaluation runs end to end on the exported files (a smoke run:
+# one shape, 4 steps; the figures of a 5-step model mean nothing).
+"$py" scripts/train/evaluate.py --models "$tmp/models" --out "$tmp/eval" --engine cpp --blendedpc "$blendedpc" \
+  --shapes 2 --steps 4 --t-r 2 --attributes chair_leg_length,shade_size --seg-shapes 1 --render 1
+"$py" - "$tmp/eval/eval.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+rows = j["summary"]["cpp"]["edits"]
+assert len(rows) == 4 and all(r["n"] == 2 for r in rows), rows
+assert len(j["cases"]) == 8 and len(j["renders"]) == 4, (len(j["cases"]), j["renders"])
+assert set(j["segmentation"]) == {"chair", "table", "lamp"}, j["segmentation"]
+PY
