@@ -269,24 +269,22 @@ def train_inpaint(a):
         state and state.get("aux")) else None
     ema = Ema([net, clip], cfg["ema"]) if cfg["ema"] > 0 else None
     step, seconds = 0, 0.0
+    # The aux head is the optimizer's second parameter group. A checkpoint from
+    # before the head existed has one group; the head's is added after loading it.
+    saved_aux_group = bool(state) and len(state["optimizer"]["param_groups"]) == 2
+    if aux is not None and (saved_aux_group or not state):
+        opt.add_param_group({"params": list(aux.parameters())})
     if state:
         net.load_state_dict(state["model"])
         clip.load_state_dict(state["text"])
         if aux is not None and state.get("aux"):
             aux.load_state_dict(state["aux"])
-        # the aux head is the optimizer's second parameter group once it exists
-        if aux is not None and len(state["optimizer"]["param_groups"]) == 2:
+        opt.load_state_dict(state["optimizer"])
+        if aux is not None and not saved_aux_group:
             opt.add_param_group({"params": list(aux.parameters())})
-            opt.load_state_dict(state["optimizer"])
-        else:
-            opt.load_state_dict(state["optimizer"])
-            if aux is not None:
-                opt.add_param_group({"params": list(aux.parameters())})
         if ema and state.get("ema"):
             ema.shadow = state["ema"]
         step, seconds = state["step"], state["seconds"]
-    if aux is not None and not state:
-        opt.add_param_group({"params": list(aux.parameters())})
     if ema:
         ema.shadow = [{k: v.to(dev) for k, v in sh.items()} for sh in ema.shadow]
     # compute "bf16": forward and backward run on bfloat16 copies of the two networks (AVX512-BF16

@@ -23,6 +23,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
@@ -251,10 +252,21 @@ BPC_AVX512 void exp_rows_unnormalised(float* x, int rows, int cols, int ld, floa
   }
 }
 
+bool blas_requested() {
+  static const bool blas = [] {
+    const char* v = std::getenv("BLENDEDPC_GEMM");
+    if (v == nullptr || *v == 0 || std::strcmp(v, "auto") == 0) return false;
+    if (std::strcmp(v, "blas") == 0) return true;
+    std::fprintf(stderr, "blendedpc: BLENDEDPC_GEMM=%s is not auto or blas; using auto\n", v);
+    return false;
+  }();
+  return blas;
+}
+
 bool avx512_gemm_available() {
   static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
                          __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
-                         __builtin_cpu_supports("fma") && std::getenv("BLENDEDPC_GEMM") == nullptr;
+                         __builtin_cpu_supports("fma") && !blas_requested();
   return ok;
 }
 

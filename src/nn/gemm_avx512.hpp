@@ -19,8 +19,12 @@ struct Gemm {
   const float* bias = nullptr;  // optional [n]: C = alpha * AB + beta * C + bias
 };
 
-// True where the CPU has AVX-512 F/BW/DQ/VL (and BLENDEDPC_GEMM is unset:
-// BLENDEDPC_GEMM=blas selects the BLAS path, for comparisons).
+// BLENDEDPC_GEMM=blas: the products go through BLAS in fp32 (for comparisons);
+// unset, empty or "auto": the CPU decides. Another value is reported on stderr
+// once and treated as "auto".
+bool blas_requested();
+
+// True where the CPU has AVX-512 F/BW/DQ/VL and BLAS is not requested.
 bool avx512_gemm_available();
 
 // B packed for repeated products (attention's keys and values): op(B) [k, n].

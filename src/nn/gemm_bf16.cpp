@@ -9,6 +9,7 @@
 // rounded to bf16 as they are packed. Each C element is the same sequence of
 // operations whatever the tile, thread or split: results are reproducible and
 // independent of the thread count, like the fp32 path.
+#include "gemm_avx512.hpp"
 #include "gemm_bf16.hpp"
 #include "kernel_common.hpp"
 
@@ -205,7 +206,7 @@ void pack_all(bool trans_b, int n, int k, const float* b, int ldb, uint16_t* dst
 bool bf16_gemm_available() {
   static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
                          __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bf16") &&
-                         std::getenv("BLENDEDPC_GEMM") == nullptr;  // the BLAS path is fp32 only
+                         !blas_requested();  // the BLAS path is fp32 only
   return ok;
 }
 

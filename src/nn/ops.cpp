@@ -15,6 +15,11 @@
 #include "gemm_avx512.hpp"
 #include "gemm_bf16.hpp"
 
+// Eigen's AVX-512 packet math (the vectorised erf of gelu_erf, the max/min of
+// softmax_rows) trips GCC 12's "__Y may be used uninitialized" inside the
+// intrinsics headers: the false positive of GCC bug 105593 (see kernel_common.hpp).
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 namespace bpc::nn {
 
 // Row chunks of a product: a fixed size, so the pieces (and their rounding)
