@@ -310,7 +310,7 @@ def render(a, cases, out_dir, eng="py"):
         F.write_ply(base + "-output.ply", out, lab)
         png = base + ".png"
         p = subprocess.run([a.blendedpc, "render", "--in", base + "-input.ply", "--in", base + "-output.ply",
-                            "--fit", "0.4", "--out", png], capture_output=True, text=True)
+                            "--fit", "0.4", "--same-frame", "--out", png], capture_output=True, text=True)
         if p.returncode == 0:
             files.append(png)
         else:

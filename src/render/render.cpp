@@ -60,6 +60,22 @@ Eigen::Vector3f blendedpc_color(const Eigen::Vector3f& p) {
   return v / v.norm();
 }
 
+Fit fit_to_radius(const io::Coords& pts, float radius) {
+  Fit f;
+  if (pts.rows() == 0) return f;
+  Eigen::Vector3f lo, hi;
+  io::bounding_box(pts, &lo, &hi);
+  f.centre = (0.5f * (lo + hi)).transpose();
+  const float r = (pts.rowwise() - f.centre).rowwise().norm().maxCoeff();
+  if (r > 0.f) f.scale = radius / r;
+  return f;
+}
+
+void apply_fit(io::Coords& pts, const Fit& fit) {
+  pts.rowwise() -= fit.centre;
+  pts *= fit.scale;
+}
+
 Image render_point_cloud(const io::PointCloud& cloud, const RenderOptions& o) {
   if (o.width < 1 || o.height < 1 || o.width > 16384 || o.height > 16384)
     throw InputError("render", "image size " + std::to_string(o.width) + "x" + std::to_string(o.height) +
@@ -73,14 +89,7 @@ Image render_point_cloud(const io::PointCloud& cloud, const RenderOptions& o) {
                                    std::to_string(cloud.coords.rows()) + " points");
 
   io::Coords pts = cloud.coords;
-  if (o.fit_radius > 0.f && pts.rows() > 0) {
-    Eigen::Vector3f lo, hi;
-    io::bounding_box(pts, &lo, &hi);
-    const Eigen::RowVector3f c = (0.5f * (lo + hi)).transpose();
-    pts.rowwise() -= c;
-    const float r = pts.rowwise().norm().maxCoeff();
-    if (r > 0.f) pts *= o.fit_radius / r;
-  }
+  if (o.fit_radius > 0.f) apply_fit(pts, fit_to_radius(pts, o.fit_radius));
 
   const int s = o.supersample;
   const int W = o.width * s, H = o.height * s;

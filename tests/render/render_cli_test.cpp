@@ -1,6 +1,9 @@
 // `blendedpc render` end to end (skips when the CLI is not built).
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "blendedpc/io/ply.hpp"
 #include "blendedpc/render/png.hpp"
 #include "testing/testing.hpp"
 
@@ -30,6 +33,44 @@ TEST(RenderCli, WritesPngOfRequestedSizeAndTilesSeveralInputs) {
   auto tiled = bpc::render::read_png(two);
   EXPECT_EQ(tiled.width, 8 + 2 * (64 + 8));  // tile_images default gap 8
   EXPECT_EQ(tiled.height, 8 + 64 + 8);
+}
+
+TEST(RenderCli, SameFrameKeepsTheSizeDifferenceThatPerCloudFitRemoves) {
+  const fs::path bin = bpc::testing::blendedpc_bin();
+  if (!fs::exists(bin)) GTEST_SKIP() << "CLI not built: " << bin;
+  bpc::testing::ScratchDir dir("render_cli_same_frame");
+  // A cloud and the same cloud at half the size about its box centre.
+  bpc::io::PointCloud big, small;
+  big.coords.resize(200, 3);
+  for (int i = 0; i < 200; ++i) big.coords.row(i) << std::cos(0.1f * i), 0.01f * i - 1.f, std::sin(0.1f * i);
+  small.coords = big.coords * 0.5f;  // box centre (0, 0, 0) for both
+  bpc::io::write_ply(dir / "big.ply", big);
+  bpc::io::write_ply(dir / "small.ply", small);
+  const std::string base = bin.string() + " render --in " + (dir / "big.ply").string() + " --in " +
+                           (dir / "small.ply").string() + " --size 64 --supersample 1 --fit 0.4";
+  std::string out;
+  auto tiles = [](const bpc::render::Image& im) {  // the two 64x64 views of a 1x2 tiling (gap 8)
+    auto red = [&](int x, int y) { return im.rgb[(size_t(y) * im.width + x) * 3]; };
+    std::pair<long, long> ink{0, 0};
+    for (int y = 8; y < 72; ++y)
+      for (int x = 0; x < 64; ++x) {
+        ink.first += red(8 + x, y) < 250;
+        ink.second += red(80 + x, y) < 250;
+      }
+    return ink;
+  };
+  ASSERT_EQ(bpc::testing::run_command(base + " --out " + (dir / "each.png").string(), &out), 0) << out;
+  const auto each = tiles(bpc::render::read_png(dir / "each.png"));
+  EXPECT_EQ(each.first, each.second);  // each cloud fitted on its own: the same picture twice
+  ASSERT_EQ(bpc::testing::run_command(base + " --same-frame --out " + (dir / "same.png").string(), &out), 0) << out;
+  const auto same = tiles(bpc::render::read_png(dir / "same.png"));
+  EXPECT_EQ(same.first, each.first);      // the first cloud is fitted as before
+  EXPECT_LT(same.second, same.first * 3 / 4);  // the second keeps its half size
+  EXPECT_EQ(bpc::testing::run_command(bin.string() + " render --in " + (dir / "big.ply").string() +
+                                          " --same-frame --out " + (dir / "bad.png").string(),
+                                      &out),
+            2)
+      << out;
 }
 
 TEST(RenderCli, BadOptionsExitTwo) {

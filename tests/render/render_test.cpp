@@ -183,6 +183,21 @@ TEST(Render, FitRadiusCentresAndScales) {
   EXPECT_FALSE(is_white(im, 32, 32) && is_white(im, 31, 31) && is_white(im, 32, 31) && is_white(im, 31, 32));
 }
 
+TEST(Render, FitMovesTheBoxCentreToTheOriginAndTheFarthestPointToTheRadius) {
+  // Box centre (2, 1, 0); farthest points (0, 0, 0) and (4, 2, 0) at sqrt(5).
+  PointCloud c = cloud_of({{0, 0, 0}, {4, 2, 0}, {3, 1, 0}});
+  const bpc::render::Fit f = bpc::render::fit_to_radius(c.coords, 0.4f);
+  EXPECT_FLOAT_EQ(f.centre(0), 2.f);
+  EXPECT_FLOAT_EQ(f.centre(1), 1.f);
+  EXPECT_FLOAT_EQ(f.centre(2), 0.f);
+  EXPECT_FLOAT_EQ(f.scale, 0.4f / std::sqrt(5.f));
+  // The same fit on a cloud half the size about that centre: half the radius.
+  PointCloud half = cloud_of({{1, 0.5f, 0}, {3, 1.5f, 0}});
+  bpc::render::apply_fit(half.coords, f);
+  EXPECT_NEAR(half.coords.rowwise().norm().maxCoeff(), 0.2f, 1e-6f);
+  EXPECT_EQ(bpc::render::fit_to_radius(cloud_of({}).coords, 0.4f).scale, 1.f);
+}
+
 TEST(Render, RejectsBadOptions) {
   RenderOptions o;
   o.width = 0;

@@ -1,5 +1,5 @@
 // blendedpc render --in FILE [--in FILE ...] --out FILE.png [--size N] [--frame shapetalk|pointe]
-//                  [--radius R] [--supersample S] [--no-shading] [--fit R] [--columns C]
+//                  [--radius R] [--supersample S] [--no-shading] [--fit R [--same-frame]] [--columns C]
 // Renders point clouds with BlendedPC's camera (render/render.hpp) to one PNG;
 // several inputs are laid side by side (e.g. input | output).
 #include <cstdio>
@@ -25,6 +25,7 @@ struct RenderCliOptions {
   int supersample = 2;
   bool no_shading = false;
   float fit = 0.f;
+  bool same_frame = false;  // --fit from the first cloud, applied to every cloud
   int columns = 0;
 };
 
@@ -38,11 +39,17 @@ int run_render(const RenderCliOptions& o) {
   ro.radius = o.radius;
   ro.supersample = o.supersample;
   ro.shading = !o.no_shading;
-  ro.fit_radius = o.fit;
+  if (o.same_frame && !(o.fit > 0.f)) throw InputError("--same-frame", "needs --fit R with R > 0");
+  ro.fit_radius = o.same_frame ? 0.f : o.fit;
   std::vector<render::Image> images;
-  for (const auto& path : o.in) {
-    io::PointCloud cloud = io::read_point_cloud(path);
+  render::Fit first;
+  for (size_t i = 0; i < o.in.size(); ++i) {
+    io::PointCloud cloud = io::read_point_cloud(o.in[i]);
     if (o.frame == "shapetalk") cloud.coords = io::shapetalk_to_pointe(cloud.coords);
+    if (o.same_frame) {
+      if (i == 0) first = render::fit_to_radius(cloud.coords, o.fit);
+      render::apply_fit(cloud.coords, first);
+    }
     images.push_back(render::render_point_cloud(cloud, ro));
   }
   render::Image image = images.size() == 1 ? images[0] : render::tile_images(images, o.columns);
@@ -67,6 +74,8 @@ void register_render(CLI::App& app, Context& ctx) {
   sub->add_flag("--no-shading", o->no_shading, "Flat colours instead of shaded spheres");
   sub->add_option("--fit", o->fit, "Centre and scale each cloud to this radius first (0 = as is; ShapeTalk ~0.4)")
       ->capture_default_str();
+  sub->add_flag("--same-frame", o->same_frame,
+                "With --fit: one centring and scale, the first cloud's, for every cloud (before/after at the same scale)");
   sub->add_option("--columns", o->columns, "Views per row when tiling several inputs (0 = one row)");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_render(*o); }; });

@@ -52,6 +52,16 @@ struct RenderOptions {
   float fit_radius = 0.f;   // > 0: first centre the cloud (bounding box) and scale it to this radius
 };
 
+// The centring and scaling of RenderOptions::fit_radius: the bounding-box
+// centre goes to the origin, then everything is scaled so that the farthest
+// point lies at `radius` (scale 1 for an empty or single-point cloud).
+struct Fit {
+  Eigen::RowVector3f centre = Eigen::RowVector3f::Zero();
+  float scale = 1.f;
+};
+Fit fit_to_radius(const io::Coords& pts, float radius);
+void apply_fit(io::Coords& pts, const Fit& fit);
+
 // Where a world point lands: pixel coordinates (u right, v down) and depth
 // along the view direction (z_c > 0 in front of the camera).
 struct Projection {
