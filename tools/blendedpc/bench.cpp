@@ -116,11 +116,13 @@ double best_time(int repeats, F&& f) {
   return best;
 }
 
-// sgemm on the shape of Inpaint-E's fused qkv projection: [1026, 512] x [512, 1536].
-double sgemm_gflops() {
+// GFLOP/s of C = A B^T on the shape of Inpaint-E's fused qkv projection,
+// [1026, 512] x [512, 1536], through product(m, n, k, a, b, c).
+template <class Product>
+double probe_gflops(Product&& product) {
   const int m = 1026, k = 512, n = 1536;
   std::vector<float> a(size_t(m) * k, 0.5f), b(size_t(n) * k, 0.25f), c(size_t(m) * n);
-  auto run = [&] { nn::gemm(false, true, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n); };
+  auto run = [&] { product(m, n, k, a.data(), b.data(), c.data()); };
   // Warm up for half a second first: the first ~100 ms of wide-vector work
   // after idle run at about a third of the rate (clock and vector-unit ramp).
   for (double t0 = now_s(); now_s() - t0 < 0.5;) run();
@@ -128,21 +130,24 @@ double sgemm_gflops() {
   return 2.0 * m * n * k / s / 1e9;
 }
 
+// Our own product (nn::gemm).
+double sgemm_gflops() {
+  return probe_gflops([](int m, int n, int k, const float* a, const float* b, float* c) {
+    nn::gemm(false, true, m, n, k, 1.f, a, k, b, k, 0.f, c, n);
+  });
+}
+
 // The same product through OpenBLAS with its own threads: the reference rate
 // issue 8 states the machine's fp32 floor in ("2-thread sgemm ~200 GFLOP/s,
 // OpenBLAS"). The engine never runs this path with more than one BLAS thread
 // (see core/threads.cpp), so the count is set back to 1 afterwards.
 double openblas_sgemm_gflops(int threads) {
-  const int m = 1026, k = 512, n = 1536;
-  std::vector<float> a(size_t(m) * k, 0.5f), b(size_t(n) * k, 0.25f), c(size_t(m) * n);
   openblas_set_num_threads(threads);
-  auto run = [&] {
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, m, n, k, 1.f, a.data(), k, b.data(), k, 0.f, c.data(), n);
-  };
-  for (double t0 = now_s(); now_s() - t0 < 0.5;) run();
-  const double s = best_time(10, run);
+  const double r = probe_gflops([](int m, int n, int k, const float* a, const float* b, float* c) {
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, m, n, k, 1.f, a, k, b, k, 0.f, c, n);
+  });
   openblas_set_num_threads(1);
-  return 2.0 * m * n * k / s / 1e9;
+  return r;
 }
 
 void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
