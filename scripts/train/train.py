@@ -59,7 +59,9 @@ def default_config():
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
-RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute")
+# "attributes" changes which edits the stream draws from the step it is changed at (a
+# fine-tuning stage); the resumed run is still deterministic for its recorded "changes".
+RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes")
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
 # direction) or COPY. A linear head on the text vector is trained to tell them apart, so the
@@ -92,16 +94,33 @@ def to_pointe_raw(pts_shapetalk):
     return out
 
 
+def attribute_list(spec, cats):
+    """--attributes: "all", or names of furniture.ATTRIBUTES separated by commas; "all" may
+    appear among them and a name may repeat: each entry is drawn equally often, so a name
+    listed k times is drawn k times as often (e.g. "all,seat_thickness,seat_thickness")."""
+    out = []
+    for name in spec.split(","):
+        name = name.strip()
+        if name == "all":
+            out += list(F.ATTRIBUTES)
+        elif name in F.ATTRIBUTES:
+            out.append(name)
+        else:
+            raise SystemExit("--attributes: unknown attribute %r (expected \"all\" or one of %s)"
+                             % (name, ", ".join(F.ATTRIBUTES)))
+    out = [a for a in out if F.ATTRIBUTES[a][0] in cats]
+    if not out:
+        raise SystemExit("--attributes %r: no attribute left for categories %s" % (spec, ",".join(cats)))
+    return out
+
+
 class PairSource:
     """Deterministic edit pairs for training: index -> (source, target, mask, prompt, info)."""
 
     def __init__(self, cfg):
         self.cfg = cfg
         cats = cfg["categories"].split(",")
-        attrs = list(F.ATTRIBUTES) if cfg["attributes"] == "all" else cfg["attributes"].split(",")
-        self.attrs = [a for a in attrs if F.ATTRIBUTES[a][0] in cats]
-        if not self.attrs:
-            raise SystemExit("no attribute left for categories %s" % cats)
+        self.attrs = attribute_list(cfg["attributes"], cats)
 
     def example(self, index):
         rng = F.rng_for(self.cfg["seed"], index, STREAM_PAIR)

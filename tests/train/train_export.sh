@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The demo-model pipeline (scripts/train, issue 9) end to end at a few steps:
 # the generator's self-checks, train.py (Inpaint-E + text tower with the
-# auxiliary text loss, resumed once with bf16 compute, then stopped by SIGTERM;
+# auxiliary text loss, resumed once with bf16 compute and reweighted attributes, then stopped by SIGTERM;
 # the three segmenters), export.py, check_cpp.py (the exported files run the
 # same networks in the C++ engine as in PyTorch: tokenizer ids, forwards,
 # segmenter labels, a whole blended edit), then a smoke run of evaluate.py.
@@ -20,7 +20,19 @@ trap 'rm -rf "$tmp"' EXIT
 export OMP_NUM_THREADS=1
 "$py" scripts/train/furniture.py check
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --steps 2 --text-aux 0.1 --log-every 1
-"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1 --compute bf16
+"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1 --compute bf16 \
+  --attributes all,seat_thickness,seat_thickness
+"$py" - "$tmp/run/config.json" <<'PY'
+import json, sys
+ch = {c["key"]: c for c in json.load(open(sys.argv[1]))["changes"]}
+assert ch["compute"]["new"] == "bf16" and ch["attributes"]["new"] == "all,seat_thickness,seat_thickness", ch
+PY
+# An unknown attribute is refused by name, before any step.
+if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --attributes all,seat \
+     >"$tmp/bad.log" 2>&1; then
+  echo "train.py accepted --attributes all,seat"; exit 1
+fi
+grep -q "unknown attribute 'seat'" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
 # SIGTERM ends a run after its current step, with a final checkpoint.
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
 pid=$!
