@@ -61,6 +61,19 @@ def word_symbols(word):
     return sym
 
 
+def merge_pair(sym, a, b):
+    """The symbols with every adjacent (a, b), left to right, joined into a + b."""
+    out, i = [], 0
+    while i < len(sym):
+        if i + 1 < len(sym) and sym[i] == a and sym[i + 1] == b:
+            out.append(a + b)
+            i += 2
+        else:
+            out.append(sym[i])
+            i += 1
+    return out
+
+
 def learn_merges(corpus, n_merges):
     """Greedy BPE: repeatedly merge the most frequent adjacent pair (ties: the smallest pair
     in string order, as std::map orders them in the C++ learner). Returns "a b\\n" lines."""
@@ -84,15 +97,7 @@ def learn_merges(corpus, n_merges):
         out.append(a + " " + b)
         nxt = {}
         for sym, cnt in words.items():
-            s2, i = [], 0
-            while i < len(sym):
-                if i + 1 < len(sym) and sym[i] == a and sym[i + 1] == b:
-                    s2.append(a + b)
-                    i += 2
-                else:
-                    s2.append(sym[i])
-                    i += 1
-            t = tuple(s2)
+            t = tuple(merge_pair(sym, a, b))
             nxt[t] = nxt.get(t, 0) + cnt
         words = nxt
     return "".join(m + "\n" for m in out)
@@ -134,15 +139,7 @@ class Tokenizer:
             if not ranked:
                 break
             a, b = self.merges[min(ranked)[0]]
-            s2, i = [], 0
-            while i < len(sym):
-                if i + 1 < len(sym) and sym[i] == a and sym[i + 1] == b:
-                    s2.append(a + b)
-                    i += 2
-                else:
-                    s2.append(sym[i])
-                    i += 1
-            sym = s2
+            sym = merge_pair(sym, a, b)
         self.cache[word] = sym
         return sym
 

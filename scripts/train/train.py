@@ -206,13 +206,21 @@ def scaled(x_raw):
 # Checkpoints and logs
 
 class StopRequest:
-    """SIGINT / SIGTERM end the training loop after the current step, which then writes its
-    final checkpoint: an interrupted run loses nothing it has done."""
+    """When a training loop ends: at --steps, after --minutes of this session, or on SIGINT /
+    SIGTERM after the current step, which then writes its final checkpoint (an interrupted
+    run loses nothing it has done)."""
 
-    def __init__(self):
+    def __init__(self, a):
         self.signal = None
+        self.max_steps, self.seconds = a.steps, a.minutes * 60
+        self.t_session = time.time()
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._handler)
+
+    def now(self, step):
+        return bool((self.max_steps and step >= self.max_steps)
+                    or (self.seconds and time.time() - self.t_session >= self.seconds)
+                    or self.signal is not None)
 
     def _handler(self, signum, frame):
         if self.signal is not None:  # a second signal: stop at once
@@ -339,19 +347,13 @@ def train_inpaint(a):
 
     batches = Batches(cfg, merges, source, tok, a.workers)
     log = open(os.path.join(out, "log.jsonl"), "a")
-    stop = StopRequest()
-    t_start = t_session = time.time()
+    stop = StopRequest(a)
+    t_start = time.time()
     t_ckpt = t_start
     acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, n=0, copy=0, data=0.0, t0=time.time())
     for m in (net, clip, net_c, clip_c):
         m.train()
-    while True:
-        if a.steps and step >= a.steps:
-            break
-        if a.minutes and time.time() - t_session >= a.minutes * 60:
-            break
-        if stop.signal is not None:
-            break
+    while not stop.now(step):
         td = time.time()
         bt = batches.get(step)
         acc["data"] += time.time() - td
@@ -462,8 +464,8 @@ def train_seg(a):
         step, seconds = state["step"], state["seconds"]
         print("resuming %s at step %d" % (ck_path, step))
     log = open(os.path.join(a.out, "seg-%s-log.jsonl" % cat), "a")
-    stop = StopRequest()
-    t_start = t_ckpt = t_session = time.time()
+    stop = StopRequest(a)
+    t_start = t_ckpt = time.time()
 
     def checkpoint():
         save_atomic(dict(config=cfg, step=step, seconds=seconds, model=net.state_dict(),
@@ -472,13 +474,7 @@ def train_seg(a):
 
     net.train()
     acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, time.time()
-    while True:
-        if a.steps and step >= a.steps:
-            break
-        if a.minutes and time.time() - t_session >= a.minutes * 60:
-            break
-        if stop.signal is not None:
-            break
+    while not stop.now(step):
         X, Y = seg_batch(cfg, cat, step)
         X, Y = torch.from_numpy(X).to(dev), torch.from_numpy(Y).to(dev)
         for grp in opt.param_groups:  # StepLR-like halving every 2000 steps
