@@ -44,7 +44,8 @@ echo "demo: editing $chair with \"shorter legs\" (tiny random models: the edit i
 "$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" "$@"
 # input_<N>.ply: N is the model's point count (1024 for the released models)
 sampled=$(ls "$out"/input_*.ply | head -n 1)
-"$bin" render --in "$sampled" --in "$out/output.ply" --fit 0.4 --same-frame --out "$out/before_after.png"
+# --no-rgb: colour by position as the official renders do (a model's RGB output is ~0 on colourless shapes)
+"$bin" render --in "$sampled" --in "$out/output.ply" --fit 0.4 --same-frame --no-rgb --out "$out/before_after.png"
 echo
 echo "demo: outputs in $out (before_after.png: input left, edit right)"
 ls -1 "$out"

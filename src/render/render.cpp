@@ -84,7 +84,8 @@ Image render_point_cloud(const io::PointCloud& cloud, const RenderOptions& o) {
   if (o.supersample < 1 || o.supersample > 8) throw InputError("render", "supersample must be within 1..8");
   if (!(o.camera.fov_deg > 0.f && o.camera.fov_deg < 180.f))
     throw InputError("render", "field of view must be within (0, 180) degrees");
-  if (cloud.has_rgb() && cloud.rgb.rows() != cloud.coords.rows())
+  const bool rgb = o.use_rgb && cloud.has_rgb();
+  if (rgb && cloud.rgb.rows() != cloud.coords.rows())
     throw InputError("render", "cloud has " + std::to_string(cloud.rgb.rows()) + " colours for " +
                                    std::to_string(cloud.coords.rows()) + " points");
 
@@ -106,7 +107,7 @@ Image render_point_cloud(const io::PointCloud& cloud, const RenderOptions& o) {
     const float v = b.cy - b.focal * d.dot(b.up) / zc;
     const float rp = b.focal * o.radius / zc;  // disc radius in pixels
     const Eigen::Vector3f base =
-        cloud.has_rgb() ? Eigen::Vector3f(cloud.rgb.row(i).transpose()) : blendedpc_color(p);
+        rgb ? Eigen::Vector3f(cloud.rgb.row(i).transpose()) : blendedpc_color(p);
     const int x0 = std::max(0, int(std::floor(u - rp))), x1 = std::min(W - 1, int(std::floor(u + rp)));
     const int y0 = std::max(0, int(std::floor(v - rp))), y1 = std::min(H - 1, int(std::floor(v + rp)));
     bool painted = false;

@@ -73,6 +73,31 @@ TEST(RenderCli, SameFrameKeepsTheSizeDifferenceThatPerCloudFitRemoves) {
       << out;
 }
 
+TEST(RenderCli, NoRgbRendersABlackRgbCloudAsTheColourlessOne) {
+  const fs::path bin = bpc::testing::blendedpc_bin();
+  if (!fs::exists(bin)) GTEST_SKIP() << "CLI not built: " << bin;
+  bpc::testing::ScratchDir dir("render_cli_no_rgb");
+  bpc::io::PointCloud plain, black;
+  plain.coords.resize(100, 3);
+  for (int i = 0; i < 100; ++i) plain.coords.row(i) << 0.3f * std::cos(0.2f * i), 0.004f * i - 0.2f, 0.3f * std::sin(0.2f * i);
+  black.coords = plain.coords;
+  black.rgb = bpc::io::Colors::Zero(100, 3);  // what a model trained on colourless shapes outputs
+  bpc::io::write_ply(dir / "plain.ply", plain);
+  bpc::io::write_ply(dir / "black.ply", black);
+  auto render = [&](const std::string& in, const std::string& flags, const std::string& name) {
+    std::string out;
+    EXPECT_EQ(bpc::testing::run_command(bin.string() + " render --in " + (dir / in).string() + " --size 64 " + flags +
+                                            " --out " + (dir / name).string(),
+                                        &out),
+              0)
+        << out;
+    return bpc::render::read_png(dir / name).rgb;
+  };
+  const auto colourless = render("plain.ply", "", "plain.png");
+  EXPECT_EQ(render("black.ply", "--no-rgb", "black-no-rgb.png"), colourless);
+  EXPECT_NE(render("black.ply", "", "black.png"), colourless);  // by default the cloud's own (black) RGB
+}
+
 TEST(RenderCli, BadOptionsExitTwo) {
   const fs::path bin = bpc::testing::blendedpc_bin();
   if (!fs::exists(bin)) GTEST_SKIP() << "CLI not built: " << bin;

@@ -147,6 +147,20 @@ TEST(Render, UsesCloudColoursWhenPresent) {
   EXPECT_EQ(p[2], 153);
 }
 
+TEST(Render, NoRgbUsesTheColormapEvenWhereTheCloudHasColours) {
+  RenderOptions o = plain(32);
+  o.radius = 0.05f;
+  o.use_rgb = false;
+  PointCloud c = cloud_of({{0, 0, 0}});
+  c.rgb = bpc::io::Colors::Zero(1, 3);  // a model's RGB output for a colourless shape: black
+  Image im = bpc::render::render_point_cloud(c, o);
+  const uint8_t* p = im.pixel(16, 16);
+  // BlendedPC's colormap at the origin: (0.5, 0.5, 0.4875) / 0.858869 = (0.58216, 0.58216, 0.56761).
+  EXPECT_NEAR(p[0], 148.45, 1.0);
+  EXPECT_NEAR(p[1], 148.45, 1.0);
+  EXPECT_NEAR(p[2], 144.74, 1.0);
+}
+
 TEST(Render, ShadingDarkensTheRimNotTheLitCentre) {
   RenderOptions o = plain(100);
   o.shading = true;

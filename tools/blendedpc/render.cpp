@@ -1,5 +1,6 @@
 // blendedpc render --in FILE [--in FILE ...] --out FILE.png [--size N] [--frame shapetalk|pointe]
-//                  [--radius R] [--supersample S] [--no-shading] [--fit R [--same-frame]] [--columns C]
+//                  [--radius R] [--supersample S] [--no-shading] [--no-rgb] [--fit R [--same-frame]]
+//                  [--columns C]
 // Renders point clouds with BlendedPC's camera (render/render.hpp) to one PNG;
 // several inputs are laid side by side (e.g. input | output).
 #include <cstdio>
@@ -24,6 +25,7 @@ struct RenderCliOptions {
   float radius = 0.015f;
   int supersample = 2;
   bool no_shading = false;
+  bool no_rgb = false;
   float fit = 0.f;
   bool same_frame = false;  // --fit from the first cloud, applied to every cloud
   int columns = 0;
@@ -39,6 +41,7 @@ int run_render(const RenderCliOptions& o) {
   ro.radius = o.radius;
   ro.supersample = o.supersample;
   ro.shading = !o.no_shading;
+  ro.use_rgb = !o.no_rgb;
   if (o.same_frame && !(o.fit > 0.f)) throw InputError("--same-frame", "needs --fit R with R > 0");
   ro.fit_radius = o.same_frame ? 0.f : o.fit;
   std::vector<render::Image> images;
@@ -72,6 +75,8 @@ void register_render(CLI::App& app, Context& ctx) {
   sub->add_option("--radius", o->radius, "Point sphere radius in world units")->capture_default_str();
   sub->add_option("--supersample", o->supersample, "Anti-aliasing factor (1 = off)")->capture_default_str();
   sub->add_flag("--no-shading", o->no_shading, "Flat colours instead of shaded spheres");
+  sub->add_flag("--no-rgb", o->no_rgb,
+                "Colour by position (BlendedPC's colormap, as the official renders) even where the cloud has RGB");
   sub->add_option("--fit", o->fit, "Centre and scale each cloud to this radius first (0 = as is; ShapeTalk ~0.4)")
       ->capture_default_str();
   sub->add_flag("--same-frame", o->same_frame,

@@ -23,8 +23,10 @@
 // it falls in. With supersample = s > 1 the image is drawn at s x the size
 // and box-filtered down (anti-aliasing).
 //
-// Colour without RGB: BlendedPC's colormap, normalize(clip(p + (0.5, 0.5,
-// 0.4875), 0.001, 1)) per point (Point-E frame coordinates).
+// Colour without RGB (or with use_rgb off): BlendedPC's colormap,
+// normalize(clip(p + (0.5, 0.5, 0.4875), 0.001, 1)) per point (Point-E frame
+// coordinates). The official renders always use it: the models' RGB output is
+// ~0 for ShapeTalk's colourless clouds, so a cloud's own RGB renders black.
 //
 // Determinism: one thread, fixed point order; the same cloud and options give
 // the same bytes on every run.
@@ -50,6 +52,7 @@ struct RenderOptions {
   bool shading = true;
   int supersample = 2;      // 1 = no anti-aliasing
   float fit_radius = 0.f;   // > 0: first centre the cloud (bounding box) and scale it to this radius
+  bool use_rgb = true;      // false: BlendedPC's colormap even for a cloud with RGB (as the official renders)
 };
 
 // The centring and scaling of RenderOptions::fit_radius: the bounding-box
