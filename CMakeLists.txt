@@ -59,7 +59,7 @@ bpc_module(model   DEPS bpc_nn bpc_weights)
 bpc_module(diffusion DEPS bpc_model bpc_weights)
 bpc_module(render  DEPS bpc_io PNG::PNG)
 bpc_module(segment DEPS bpc_nn bpc_weights bpc_io)
-bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io)
+bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render)
 bpc_module(metrics DEPS bpc_nn bpc_render bpc_text bpc_segment bpc_io)
 bpc_module(eval    DEPS bpc_edit bpc_metrics)
 

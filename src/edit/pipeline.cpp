@@ -21,6 +21,8 @@
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/io/zip.hpp"
+#include "blendedpc/render/png.hpp"
+#include "blendedpc/render/render.hpp"
 #include "blendedpc/segment/kdtree.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
@@ -345,18 +347,46 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
     put("output_" + std::to_string(n), to_cloud(r.base, n, prep, true));
     if (!r.copy_samples.empty()) put("copy", to_cloud(r.copy_samples, int(r.copy_samples.size() / 6), prep, true));
     else if (!r.copy_base.empty()) put("copy", to_cloud(r.copy_base, n, prep, true));
+    auto paint_part = [&](io::PointCloud& pc) {  // kept grey, the edited part red
+      pc.rgb = io::Colors::Constant(n, 3, 0.6f);
+      for (int i : part_idx) pc.rgb.row(i) << 0.9f, 0.1f, 0.1f;
+    };
     {
       io::PointCloud masked = to_cloud(prep.full_guidance, n, prep, false);
-      masked.rgb = io::Colors::Constant(n, 3, 0.6f);
+      paint_part(masked);
       masked.labels.assign(size_t(n), 0);
-      for (int i : part_idx) {
-        masked.rgb.row(i) << 0.9f, 0.1f, 0.1f;
-        masked.labels[size_t(i)] = 1;
-      }
+      for (int i : part_idx) masked.labels[size_t(i)] = 1;
       masked.label_names = {"kept", "edited"};
       put("masked", masked);
     }
     put("input_" + std::to_string(n), to_cloud(prep.full_guidance, n, prep, false));
+    if (opt.render) {
+      // In the model frame (Point-E's, Z up), which is what the renderer's camera expects.
+      render::RenderOptions ro;
+      ro.width = ro.height = opt.render_size;
+      io::PointCloud input = output_to_point_cloud(prep.full_guidance, n, false);
+      const render::Fit fit = render::fit_to_radius(input.coords, 0.4f);
+      // rgb false: position colours (the models' RGB output is ~0 on colourless shapes).
+      auto draw = [&](io::PointCloud pc, bool rgb) {
+        render::apply_fit(pc.coords, fit);
+        ro.use_rgb = rgb;
+        return render::render_point_cloud(pc, ro);
+      };
+      auto save = [&](const std::string& name, const render::Image& im) {
+        render::write_png(stage / (name + ".png"), im);
+        files.push_back(name + ".png");
+      };
+      const render::Image in_png = draw(input, false);
+      const render::Image out_png = draw(output_to_point_cloud(r.samples, total, false), false);
+      save("input", in_png);
+      if (!r.copy_samples.empty()) save("copy", draw(output_to_point_cloud(r.copy_samples, int(r.copy_samples.size() / 6), false), false));
+      else if (!r.copy_base.empty()) save("copy", draw(output_to_point_cloud(r.copy_base, n, false), false));
+      io::PointCloud masked = input;
+      paint_part(masked);
+      save("masked", draw(masked, true));
+      save("output", out_png);
+      save("before_after", render::tile_images({in_png, out_png}));
+    }
     if (!opt.noise_record.empty()) record.save(opt.noise_record);
 
     nlohmann::ordered_json meta;

@@ -1,12 +1,15 @@
 // `blendedpc edit` end to end through the real CLI on tiny generated weights
 // (label tiny): a real Sweet Home 3D chair mesh and a chair this test builds.
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/io/read.hpp"
+#include "blendedpc/render/png.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
@@ -85,6 +88,46 @@ TEST(EditCli, GeneratedChairWithLabelsWritesEveryOutput) {
   // No staging folder is left behind.
   for (auto& e : fs::directory_iterator(dir.path()))
     EXPECT_EQ(e.path().string().find(".partial-"), std::string::npos) << e.path();
+}
+
+// --render: the official run's four PNGs plus before_after, at the asked size,
+// listed in metadata.json; each shows the cloud (ink on the white background),
+// the masked render shows the part in red over the input's points.
+TEST(EditCli, RenderWritesThePreviewsAtTheAskedSize) {
+  bpc::testing::ScratchDir dir("edit_render");
+  write_generated_chair(dir / "chair.ply", dir / "labels.txt");
+  std::string out;
+  ASSERT_EQ(run_command(edit_cmd(dir / "chair.ply", dir / "out",
+                                 "--part leg --labels " + (dir / "labels.txt").string() +
+                                     " --steps 6 --t-r 2 --no-upsample --render --render-size 64"),
+                        &out),
+            0)
+      << out;
+  auto count = [](const bpc::render::Image& im, auto pred) {
+    long n = 0;
+    for (size_t k = 0; k < im.rgb.size(); k += 3) n += pred(im.rgb[k], im.rgb[k + 1], im.rgb[k + 2]);
+    return n;
+  };
+  auto ink = [](int r, int g, int b) { return r < 250 || g < 250 || b < 250; };
+  auto red = [](int r, int g, int b) { return r > 150 && g < 60 && b < 60; };
+  auto meta = nlohmann::json::parse(bpc::read_file_text(dir / "out" / "metadata.json"));
+  const auto files = meta["files"].get<std::vector<std::string>>();
+  std::map<std::string, bpc::render::Image> im;
+  for (const char* f : {"input.png", "copy.png", "masked.png", "output.png"}) {
+    im[f] = bpc::render::read_png(dir / "out" / f);
+    EXPECT_EQ(im[f].width, 64) << f;
+    EXPECT_EQ(im[f].height, 64) << f;
+    EXPECT_GT(count(im[f], ink), 100) << f;
+    EXPECT_NE(std::find(files.begin(), files.end(), f), files.end()) << f;
+  }
+  EXPECT_GT(count(im["masked.png"], red), 20);
+  EXPECT_GT(count(im["masked.png"], red), count(im["input.png"], red) + 20);
+  EXPECT_NE(im["output.png"].rgb, im["input.png"].rgb);
+  auto ba = bpc::render::read_png(dir / "out" / "before_after.png");
+  EXPECT_EQ(ba.width, 8 + 2 * (64 + 8));
+  EXPECT_EQ(ba.height, 8 + 64 + 8);
+  EXPECT_NE(run_command(edit_cmd(dir / "chair.ply", dir / "bad", "--part leg --render --render-size 0"), &out), 0);
+  EXPECT_FALSE(fs::exists(dir / "bad"));
 }
 
 // --profile fast: bf16 products where the CPU has AVX512-BF16 (else fp32), 32

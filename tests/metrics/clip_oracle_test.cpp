@@ -142,7 +142,9 @@ TEST(ClipVisionOracle, ResidualStreamAndImageFeaturesMatch) {
   for (int b = 0; b < fx.batch; ++b) {
     metrics::ClipVisionDebug dbg;
     auto feats = enc.encode(fx.row(fx.clip, "pixel_values", b), &dbg);
-    const std::string s = "[" + std::to_string(b) + "]";
+    std::string s = "[";  // built by appends: "[" + ... trips GCC 12's false -Wrestrict (bug 105329)
+    s += std::to_string(b);
+    s += "]";
     // abs 1e-4 (README §8 tolerances): rel 1e-4 of max(1, |ref|) is at most that
     // bound scaled; use the absolute bound directly via max|ref| <= 1 scaling.
     auto check_abs = [&](const std::string& label, const std::vector<float>& got, const std::vector<float>& ref) {

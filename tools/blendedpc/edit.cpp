@@ -73,6 +73,11 @@ void register_edit(CLI::App& app, Context& ctx) {
   sub->add_flag("--save-copy-4096", p.edit.upsample_copy, "Also upsample the copy (reconstruction) pass");
   sub->add_flag("--postprocess", p.postprocess, "Snap kept output points to their nearest input point");
   sub->add_flag("--npz", p.npz, "Also write Point-E-style .npz files");
+  sub->add_flag("--render", p.render,
+                "Also write PNG renders: input, copy, masked, output and before_after (input | output)");
+  sub->add_option("--render-size", p.render_size, "Width and height of each render in pixels")
+      ->check(CLI::Range(16, 4096))
+      ->capture_default_str();
   sub->add_option("--noise", p.noise_replay, "Replay recorded noise (a noise.safetensors)");
   sub->add_option("--record-noise", p.noise_record, "Save this run's noise draws to a file for --noise");
   sub->add_option("--up", p.up, "Up axis of a non-ShapeTalk input: y or z")->capture_default_str();

@@ -42,6 +42,11 @@ struct PipelineOptions {
   uint64_t seed = 0;
   bool postprocess = false;
   bool npz = false;
+  // PNG previews beside the clouds: input.png, copy.png, masked.png, output.png (the official
+  // run_inference.py's four renders, BlendedPC's camera and position colormap) and
+  // before_after.png (input | output); one scale, fitted to the input, for all of them.
+  bool render = false;
+  int render_size = 740;
   int obj_samples = 16384;
   EditOptions edit;
 };
