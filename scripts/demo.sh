@@ -41,11 +41,8 @@ fi
 
 out="$here/blendedpc-out/demo-chair-shorter-legs"
 echo "demo: editing $chair with \"shorter legs\" (tiny random models: the edit is not meaningful)"
-"$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" "$@"
-# input_<N>.ply: N is the model's point count (1024 for the released models)
-sampled=$(ls "$out"/input_*.ply | head -n 1)
-# --no-rgb: colour by position as the official renders do (a model's RGB output is ~0 on colourless shapes)
-"$bin" render --in "$sampled" --in "$out/output.ply" --fit 0.4 --same-frame --no-rgb --out "$out/before_after.png"
+# --render: input/copy/masked/output PNGs and before_after.png (input | output), one scale for all
+"$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" --render "$@"
 echo
 echo "demo: outputs in $out (before_after.png: input left, edit right)"
 ls -1 "$out"
