@@ -345,8 +345,10 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
   try {
     put("output", to_cloud(r.samples, total, prep, true));
     put("output_" + std::to_string(n), to_cloud(r.base, n, prep, true));
-    if (!r.copy_samples.empty()) put("copy", to_cloud(r.copy_samples, int(r.copy_samples.size() / 6), prep, true));
-    else if (!r.copy_base.empty()) put("copy", to_cloud(r.copy_base, n, prep, true));
+    // The copy pass: upsampled with --save-copy-4096, else its base stage (none for inpaint-only).
+    const std::vector<float>& copy_chw = r.copy_samples.empty() ? r.copy_base : r.copy_samples;
+    const int copy_n = int(copy_chw.size() / 6);
+    if (!copy_chw.empty()) put("copy", to_cloud(copy_chw, copy_n, prep, true));
     auto paint_part = [&](io::PointCloud& pc) {  // kept grey, the edited part red
       pc.rgb = io::Colors::Constant(n, 3, 0.6f);
       for (int i : part_idx) pc.rgb.row(i) << 0.9f, 0.1f, 0.1f;
@@ -379,8 +381,7 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
       const render::Image in_png = draw(input, false);
       const render::Image out_png = draw(output_to_point_cloud(r.samples, total, false), false);
       save("input", in_png);
-      if (!r.copy_samples.empty()) save("copy", draw(output_to_point_cloud(r.copy_samples, int(r.copy_samples.size() / 6), false), false));
-      else if (!r.copy_base.empty()) save("copy", draw(output_to_point_cloud(r.copy_base, n, false), false));
+      if (!copy_chw.empty()) save("copy", draw(output_to_point_cloud(copy_chw, copy_n, false), false));
       io::PointCloud masked = input;
       paint_part(masked);
       save("masked", draw(masked, true));

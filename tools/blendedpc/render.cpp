@@ -43,15 +43,16 @@ int run_render(const RenderCliOptions& o) {
   ro.shading = !o.no_shading;
   ro.use_rgb = !o.no_rgb;
   if (o.same_frame && !(o.fit > 0.f)) throw InputError("--same-frame", "needs --fit R with R > 0");
-  ro.fit_radius = o.same_frame ? 0.f : o.fit;
+  // --fit is applied here rather than through RenderOptions::fit_radius, so that
+  // --same-frame can reuse the first cloud's fit.
   std::vector<render::Image> images;
-  render::Fit first;
+  render::Fit fit;
   for (size_t i = 0; i < o.in.size(); ++i) {
     io::PointCloud cloud = io::read_point_cloud(o.in[i]);
     if (o.frame == "shapetalk") cloud.coords = io::shapetalk_to_pointe(cloud.coords);
-    if (o.same_frame) {
-      if (i == 0) first = render::fit_to_radius(cloud.coords, o.fit);
-      render::apply_fit(cloud.coords, first);
+    if (o.fit > 0.f) {
+      if (i == 0 || !o.same_frame) fit = render::fit_to_radius(cloud.coords, o.fit);
+      render::apply_fit(cloud.coords, fit);
     }
     images.push_back(render::render_point_cloud(cloud, ro));
   }
