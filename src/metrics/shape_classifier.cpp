@@ -10,6 +10,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/random.hpp"
 #include "blendedpc/nn/ops.hpp"
+#include "blendedpc/weights/batchnorm.hpp"
 
 namespace bpc::metrics {
 
@@ -25,23 +26,14 @@ constexpr int kConvIndex[5] = {0, 3, 6, 9, 12};  // Sequential slots: conv, bn, 
 constexpr int kFc1 = 512, kFc2 = 256;
 
 BatchNormEval load_bn(const SafeTensorsFile& f, const std::string& p, int c) {
-  auto gamma = f.floats(p + ".weight", {c});
-  auto beta = f.floats(p + ".bias", {c});
-  auto mean = f.floats(p + ".running_mean", {c});
-  auto var = f.floats(p + ".running_var", {c});
-  if (f.has(p + ".num_batches_tracked")) {
-    size_t size = 0;
-    f.bytes(p + ".num_batches_tracked", &size);  // training counter: not used in eval
-  }
+  const auto stats = weights::load_batchnorm(f, p, c, kBnEps);
   BatchNormEval bn;
   bn.scale.resize(c);
   bn.shift.resize(c);
   for (int i = 0; i < c; ++i) {
-    if (!(var.data[i] >= 0))
-      throw InputError(f.path().string(), "tensor " + p + ".running_var: negative or NaN variance at " + std::to_string(i));
-    double s = double(gamma.data[i]) / std::sqrt(double(var.data[i]) + kBnEps);
+    const double s = stats.scale[i];
     bn.scale[i] = static_cast<float>(s);
-    bn.shift[i] = static_cast<float>(double(beta.data[i]) - double(mean.data[i]) * s);
+    bn.shift[i] = static_cast<float>(stats.beta[i] - stats.mean[i] * s);
   }
   return bn;
 }

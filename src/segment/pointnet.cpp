@@ -8,6 +8,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/random.hpp"
 #include "blendedpc/segment/parts.hpp"
+#include "blendedpc/weights/batchnorm.hpp"
 
 namespace bpc::segment {
 
@@ -30,21 +31,11 @@ Dense load_dense(const SafeTensorsFile& f, const std::string& name, int out, int
   d.weight = Eigen::Map<const RowMatrix>(w.data, out, in);
   d.bias = Eigen::Map<const Eigen::VectorXf>(b.data, out);
   if (!bn.empty()) {
-    auto gamma = f.floats(bn + ".weight", {out});
-    auto beta = f.floats(bn + ".bias", {out});
-    auto mean = f.floats(bn + ".running_mean", {out});
-    auto var = f.floats(bn + ".running_var", {out});
-    if (f.has(bn + ".num_batches_tracked")) {
-      size_t size = 0;
-      f.bytes(bn + ".num_batches_tracked", &size);  // training counter: not used in eval
-    }
+    const auto stats = weights::load_batchnorm(f, bn, out, kBnEps);
     for (int o = 0; o < out; ++o) {
-      if (!(var.data[o] >= 0))
-        throw InputError(f.path().string(), "tensor " + bn + ".running_var: negative or NaN variance at " +
-                                                std::to_string(o));
-      double s = gamma.data[o] / std::sqrt(double(var.data[o]) + kBnEps);
+      const double s = stats.scale[o];
       d.weight.row(o) *= static_cast<float>(s);
-      d.bias[o] = static_cast<float>((double(d.bias[o]) - mean.data[o]) * s + beta.data[o]);
+      d.bias[o] = static_cast<float>((double(d.bias[o]) - stats.mean[o]) * s + stats.beta[o]);
     }
   }
   return d;
