@@ -13,7 +13,9 @@
       --text-aux W adds W x an auxiliary cross-entropy on the text vectors (a
       linear head telling the prompts' (attribute, direction) classes apart,
       not exported) so the jointly trained tower cannot collapse; a resumed
-      run may switch it on (RESUME_OVERRIDES).
+      run may switch it on (RESUME_OVERRIDES). --small-t F draws the share F of
+      every batch's t from [0, --small-t-max) (a fine-tuning stage for the
+      sampler's last steps, which the sigma -> t truncation runs at t = 0).
   train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
       The PointNet part segmenter of one category (spec D.1, D.2: NLL on
       log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
@@ -55,13 +57,19 @@ def default_config():
                 text_width=128, text_layers=3, text_heads=2, merges=4000,
                 batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
-                categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32")
+                categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32",
+                small_t=0.0, small_t_max=16)
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
 # "attributes" changes which edits the stream draws from the step it is changed at (a
 # fine-tuning stage); the resumed run is still deterministic for its recorded "changes".
-RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes")
+# "small_t" (a fraction of each batch) draws that share of the batch's t from [0, small_t_max)
+# instead of [0, 1024): the sampler's sigma -> t truncation (pointe.md 5.4) evaluates the last 6
+# of its 64 steps at t = 0 and 9 at t < 8, where uniform t puts 0.8 % of the training. The last
+# of them is the output's x0 prediction, which re-denoises the kept points under the edit's
+# text and CFG (blendedpc.md A.7.2). Off (0) by default, which is the spec's objective (A.8).
+RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max")
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
 # direction) or COPY. A linear head on the text vector is trained to tell them apart, so the
@@ -152,9 +160,31 @@ def make_batch(source, tok, step, cfg):
             g[b] = gs
         tokens[b] = tok.tokenize(prompt)
     t = rs.choice(1024, size=B, replace=False)  # distinct t per batch element (A.8)
+    t = small_timesteps(t, rs, cfg)
     drop = rs.uniform(size=B) < cfg["text_drop"]
     noise = rs.standard_normal((B, 6, N)).astype(np.float32)
     return dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy, aux=aux)
+
+
+def small_timesteps(t, rs, cfg):
+    """The first round(small_t x B) of the batch's t redrawn, distinct, from [0, small_t_max);
+    the others, where they fall in that range, redrawn from above it, so all stay distinct.
+    Draws nothing when small_t is 0 (the stream, and every batch, as before)."""
+    k = int(round(cfg.get("small_t", 0.0) * len(t)))
+    if k <= 0:
+        return t
+    lo = int(cfg.get("small_t_max", 16))
+    if not (k <= lo < 1024 - len(t)):
+        raise SystemExit("--small-t-max: between %d and %d for --small-t %g at batch %d, not %d"
+                         % (k, 1024 - len(t) - 1, cfg["small_t"], len(t), lo))
+    t = t.copy()
+    t[:k] = rs.choice(lo, size=k, replace=False)
+    rest = t[k:]
+    clash = rest < lo
+    if clash.any():
+        pool = np.setdiff1d(np.arange(lo, 1024), rest)
+        rest[clash] = rs.choice(pool, size=int(clash.sum()), replace=False)
+    return t
 
 
 _W = {}
@@ -321,6 +351,9 @@ def train_inpaint(a):
     # handed back in fp32, and the losses computed in fp32 from the bf16 outputs.
     if cfg["compute"] not in ("fp32", "bf16"):
         raise SystemExit("--compute: fp32 or bf16, not %r" % cfg["compute"])
+    if not 0.0 <= cfg["small_t"] <= 1.0:
+        raise SystemExit("--small-t: a fraction of the batch in [0, 1], not %g" % cfg["small_t"])
+    small_timesteps(np.arange(cfg["batch"]), np.random.default_rng(0), cfg)  # refuses a bad --small-t-max now
     if cfg["compute"] == "bf16":
         net_c, clip_c = copy.deepcopy(net).bfloat16(), copy.deepcopy(clip).bfloat16()
         pairs = list(zip(list(net_c.parameters()) + list(clip_c.parameters()), params))

@@ -21,11 +21,11 @@ export OMP_NUM_THREADS=1
 "$py" scripts/train/furniture.py check
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --steps 2 --text-aux 0.1 --log-every 1
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1 --compute bf16 \
-  --attributes all,seat_thickness,seat_thickness
+  --attributes all,seat_thickness,seat_thickness --small-t 0.25
 "$py" - "$tmp/run/config.json" <<'PY'
 import json, sys
 ch = {c["key"]: c for c in json.load(open(sys.argv[1]))["changes"]}
-assert ch["compute"]["new"] == "bf16" and ch["attributes"]["new"] == "all,seat_thickness,seat_thickness", ch
+assert ch["compute"]["new"] == "bf16" and ch["small_t"]["new"] == 0.25 and ch["attributes"]["new"] == "all,seat_thickness,seat_thickness", ch
 PY
 # An unknown attribute is refused by name, before any step.
 if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --attributes all,seat \
@@ -33,6 +33,26 @@ if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --at
   echo "train.py accepted --attributes all,seat"; exit 1
 fi
 grep -q "unknown attribute 'seat'" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+# --small-t: that share of every batch's t below --small-t-max, all t distinct (A.8), and
+# the batches with it off are the stream's as before; a range too small for it is refused.
+"$py" - <<'PY'
+import sys
+sys.path.insert(0, "scripts/train")
+import numpy as np, train as T
+cfg = dict(T.default_config(), batch=16)
+for step in range(200):
+    rs = T.F.rng_for(0, step, T.STREAM_STEP)
+    rs.uniform()
+    base = rs.choice(1024, size=16, replace=False)
+    assert (T.small_timesteps(base, None, cfg) == base).all()  # off: no draw, same t
+    t = T.small_timesteps(base, T.F.rng_for(0, step, 99), dict(cfg, small_t=0.25, small_t_max=8))
+    assert len(set(t.tolist())) == 16 and (t[:4] < 8).all() and (t[4:] >= 8).all(), t
+PY
+if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --small-t 0.5 --small-t-max 4 \
+     >"$tmp/bad.log" 2>&1; then
+  echo "train.py accepted --small-t 0.5 --small-t-max 4 at batch 16"; exit 1
+fi
+grep -q -- "--small-t-max: between 8 and" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
 # SIGTERM ends a run after its current step, with a final checkpoint.
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
 pid=$!
