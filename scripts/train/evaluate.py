@@ -342,7 +342,7 @@ def summarize(cases, eng, a):
           % (copy_all, same_all, copy_all / same_all, "PASS" if ok_copy else "fail"))
     rows = []
     print("\n[%s] edits (%d shapes per direction; the attribute measured on the edited points):" % (tag, a.shapes))
-    print("  %-20s %-3s %-30s %6s %6s %8s %7s %9s %9s %5s" % ("attribute", "dir", "prompt", "right", ">=50%",
+    print("  %-20s %-3s %-30s %6s %6s %8s %8s %9s %9s %5s" % ("attribute", "dir", "prompt", "right", ">=50%",
                                                              "med.frac", "kept", "copy-kept", "copy-all", ""))
     all_pass = True
     for attr in a.attributes:
@@ -364,7 +364,7 @@ def summarize(cases, eng, a):
             rows.append(dict(attribute=attr, direction=d, prompt=cs[0]["prompt"], right=right, half=half, n=len(rs),
                              median_fraction=medf, kept_chamfer=kept, copy_kept_chamfer=copy_kept,
                              copy_chamfer_same_sources=copy_row, passed=ok))
-            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %8.2f %7.4f %9.4f %9.4f %5s"
+            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %8.2f %8.5f %9.5f %9.5f %5s"
                   % (attr, "-" if d < 0 else "+", cs[0]["prompt"][:30], right, len(rs), half, len(rs), medf, kept,
                      copy_kept, copy_row, "PASS" if ok else "fail"))
     return dict(copy_chamfer=copy_cd, copy_chamfer_all=copy_all, same_category_chamfer=same,
