@@ -65,7 +65,7 @@ def default_config():
 # "attributes" changes which edits the stream draws from the step it is changed at (a
 # fine-tuning stage); the resumed run is still deterministic for its recorded "changes".
 # "small_t" (a fraction of each batch) draws that share of the batch's t from [0, small_t_max)
-# instead of [0, 1024): the sampler's sigma -> t truncation (pointe.md 5.4) evaluates the last 6
+# instead of [0, 1024): the sampler's sigma -> t truncation (pointe.md 5.5) evaluates the last 6
 # of its 64 steps at t = 0 and 9 at t < 8, where uniform t puts 0.8 % of the training. The last
 # of them is the output's x0 prediction, which re-denoises the kept points under the edit's
 # text and CFG (blendedpc.md A.7.2). Off (0) by default, which is the spec's objective (A.8).
