@@ -19,14 +19,13 @@ namespace {
 using weights::SafeTensorsFile;
 using weights::Shape;
 
-constexpr double kBnEps = 1e-5;  // torch.nn.BatchNorm1d default
 // PointNet(init_feat_dim=3, conv_dims=[64, 64, 128, 128, 1024]) (model_descriptions.py)
 constexpr int kConvDims[6] = {3, 64, 64, 128, 128, 1024};
 constexpr int kConvIndex[5] = {0, 3, 6, 9, 12};  // Sequential slots: conv, bn, relu per layer
 constexpr int kFc1 = 512, kFc2 = 256;
 
 BatchNormEval load_bn(const SafeTensorsFile& f, const std::string& p, int c) {
-  const auto stats = weights::load_batchnorm(f, p, c, kBnEps);
+  const auto stats = weights::load_batchnorm(f, p, c);
   BatchNormEval bn;
   bn.scale.resize(c);
   bn.shift.resize(c);

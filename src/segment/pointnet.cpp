@@ -17,7 +17,6 @@ namespace {
 using weights::SafeTensorsFile;
 using weights::Shape;
 
-constexpr double kBnEps = 1e-5;  // torch.nn.BatchNorm1d default
 
 // Loads a conv1d ([out,in,1]) or linear ([out,in]) layer and, when bn is
 // non-empty, folds eval BatchNorm `bn` into it:
@@ -31,7 +30,7 @@ Dense load_dense(const SafeTensorsFile& f, const std::string& name, int out, int
   d.weight = Eigen::Map<const RowMatrix>(w.data, out, in);
   d.bias = Eigen::Map<const Eigen::VectorXf>(b.data, out);
   if (!bn.empty()) {
-    const auto stats = weights::load_batchnorm(f, bn, out, kBnEps);
+    const auto stats = weights::load_batchnorm(f, bn, out);
     for (int o = 0; o < out; ++o) {
       const double s = stats.scale[o];
       d.weight.row(o) *= static_cast<float>(s);

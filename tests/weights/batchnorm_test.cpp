@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "blendedpc/core/error.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::weights;
@@ -24,17 +25,6 @@ std::shared_ptr<SafeTensorsFile> write_bn(const bpc::testing::ScratchDir& dir, c
   if (counter) w.add_i64("bn.num_batches_tracked", {}, &n);
   w.write(dir.path() / "bn.safetensors");
   return SafeTensorsFile::open(dir.path() / "bn.safetensors");
-}
-
-// The InputError's message, or "" when none is thrown.
-template <class Fn>
-std::string input_error(Fn fn) {
-  try {
-    fn();
-  } catch (const bpc::InputError& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace
@@ -59,11 +49,11 @@ TEST(BatchNorm, NegativeOrNaNVarianceAndWrongShapeNameTheTensor) {
   bpc::testing::ScratchDir dir("bn");
   for (float bad : {-1.f, std::numeric_limits<float>::quiet_NaN()}) {
     auto f = write_bn(dir, {1.f, bad, 1.f}, false);
-    std::string msg = input_error([&] { load_batchnorm(*f, "bn", 3); });
+    std::string msg = bpc::testing::error_message([&] { load_batchnorm(*f, "bn", 3); });
     EXPECT_NE(msg.find("bn.safetensors"), std::string::npos) << msg;
     EXPECT_NE(msg.find("bn.running_var: negative or NaN variance at 1"), std::string::npos) << msg;
   }
   auto f = write_bn(dir, {1.f, 1.f, 1.f}, false);
-  std::string msg = input_error([&] { load_batchnorm(*f, "bn", 4); });
+  std::string msg = bpc::testing::error_message([&] { load_batchnorm(*f, "bn", 4); });
   EXPECT_NE(msg.find("bn.weight"), std::string::npos) << msg;
 }

@@ -7,6 +7,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::weights;
@@ -24,12 +25,7 @@ void write_raw(const fs::path& p, const std::string& header, const std::vector<u
 }
 
 std::string open_error(const fs::path& p) {
-  try {
-    SafeTensorsFile::open(p);
-  } catch (const bpc::InputError& e) {
-    return e.what();
-  }
-  return "";
+  return bpc::testing::error_message([&] { SafeTensorsFile::open(p); });
 }
 
 }  // namespace
