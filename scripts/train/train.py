@@ -16,6 +16,9 @@
       run may switch it on (RESUME_OVERRIDES). --small-t F draws the share F of
       every batch's t from [0, --small-t-max) (a fine-tuning stage for the
       sampler's last steps, which the sigma -> t truncation runs at t = 0).
+      --kept-final W adds W x the error of the edit pass's output prediction on the
+      kept points (t = 0, CFG 3, states as clean as the sampler's last step) on a
+      side batch of --kept-final-n examples: a training-only term, off by default.
   train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
       The PointNet part segmenter of one category (spec D.1, D.2: NLL on
       log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
@@ -58,7 +61,7 @@ def default_config():
                 batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
                 categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32",
-                small_t=0.0, small_t_max=16)
+                small_t=0.0, small_t_max=16, kept_final=0.0, kept_final_n=4)
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
@@ -69,7 +72,19 @@ def default_config():
 # of its 64 steps at t = 0 and 9 at t < 8, where uniform t puts 0.8 % of the training. The last
 # of them is the output's x0 prediction, which re-denoises the kept points under the edit's
 # text and CFG (blendedpc.md A.7.2). Off (0) by default, which is the spec's objective (A.8).
-RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max")
+# "kept_final" (a weight, 0 = off, the spec's objective) adds a term on a side batch of the first
+# kept_final_n examples of every edit (non-COPY) step: the edit pass's output is its step-63 x0
+# prediction (blendedpc.md A.7.2), at sigma-hat 1.05e-3, which the sigma -> t truncation runs at
+# t = 0, under CFG 3 on x0 (A.6), and for the kept points on the copy trajectory's state. The
+# term is the squared error of exactly that guided prediction on the kept points (where the
+# target is the guidance itself, furniture.training_example), in units of sigma(t=0), on states
+# x0 + sigma eps with sigma log-uniform between sigma-hat_63 and sigma(t=0). Run in fp32 (bf16
+# cannot resolve noise of that size on coordinates near 1), on the fp32 master networks, with
+# the text vectors detached (the text tower is not pushed to give weaker prompts).
+RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
+                    "kept_final", "kept_final_n")
+CFG_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
+SIGMA_HAT_LAST = 1e-3 * (1.0 + 3.0 / 64)  # pointe.md 5.6: sigma_min x (1 + gamma), s_churn 3 over 64 steps
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
 # direction) or COPY. A linear head on the text vector is trained to tell them apart, so the
@@ -163,7 +178,12 @@ def make_batch(source, tok, step, cfg):
     t = small_timesteps(t, rs, cfg)
     drop = rs.uniform(size=B) < cfg["text_drop"]
     noise = rs.standard_normal((B, 6, N)).astype(np.float32)
-    return dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy, aux=aux)
+    out = dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy, aux=aux)
+    if cfg.get("kept_final", 0.0) > 0 and not copy:  # drawn last: the stream before is unchanged
+        k = min(int(cfg["kept_final_n"]), B)
+        out["kf_u"] = rs.uniform(size=k)
+        out["kf_noise"] = rs.standard_normal((k, 6, N)).astype(np.float32)
+    return out
 
 
 def small_timesteps(t, rs, cfg):
@@ -185,6 +205,25 @@ def small_timesteps(t, rs, cfg):
         pool = np.setdiff1d(np.arange(lo, 1024), rest)
         rest[clash] = rs.choice(pool, size=int(clash.sum()), replace=False)
     return t
+
+
+def kept_final_loss(net, diff, x0, g, tv, bt, dev):
+    """The kept_final term (see RESUME_OVERRIDES): the CFG-guided x0 prediction at t = 0 on the
+    kept points of the side batch, against their target, squared, in units of sigma(t=0)."""
+    k = len(bt["kf_u"])
+    s0 = float(np.sqrt(1.0 / diff.np["ac"][0] - 1.0))
+    lo, hi = np.log(SIGMA_HAT_LAST), np.log(s0)
+    sig = torch.from_numpy(np.exp(lo + bt["kf_u"] * (hi - lo)).astype(np.float32)).to(dev)[:, None, None]
+    x = x0[:k] + sig * torch.from_numpy(bt["kf_noise"]).to(dev)  # Karras state x0 + sigma eps
+    xv = x / torch.sqrt(sig * sig + 1.0)  # c_in (pointe.md 5.5)
+    xv2 = torch.cat([xv, xv])
+    out = net(xv2, torch.zeros(2 * k, dtype=torch.long, device=dev), torch.cat([tv[:k], torch.zeros_like(tv[:k])]),
+              torch.cat([g[:k], g[:k]]))
+    x0p = diff.x0_from_eps(xv2, 0, out[:, :6]).clamp(-1, 1)
+    guided = x0p[k:] + CFG_SCALE * (x0p[:k] - x0p[k:])
+    kept = (g[:k, 3] < 127.5).float()  # raw guidance: kept points RGB 0, the masked part 255
+    err = (((guided[:, :3] - x0[:k, :3]) / s0) ** 2).sum(dim=1)
+    return (err * kept).sum() / (3.0 * kept.sum()).clamp(min=1.0)
 
 
 _W = {}
@@ -354,6 +393,9 @@ def train_inpaint(a):
     if not 0.0 <= cfg["small_t"] <= 1.0:
         raise SystemExit("--small-t: a fraction of the batch in [0, 1], not %g" % cfg["small_t"])
     small_timesteps(np.arange(cfg["batch"]), np.random.default_rng(0), cfg)  # refuses a bad --small-t-max now
+    if cfg["kept_final"] < 0 or cfg["kept_final_n"] < 1:
+        raise SystemExit("--kept-final: a weight >= 0 and --kept-final-n: at least 1, not %g and %d"
+                         % (cfg["kept_final"], cfg["kept_final_n"]))
     if cfg["compute"] == "bf16":
         net_c, clip_c = copy.deepcopy(net).bfloat16(), copy.deepcopy(clip).bfloat16()
         pairs = list(zip(list(net_c.parameters()) + list(clip_c.parameters()), params))
@@ -383,7 +425,7 @@ def train_inpaint(a):
     stop = StopRequest(a)
     t_start = time.time()
     t_ckpt = t_start
-    acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, n=0, copy=0, data=0.0, t0=time.time())
+    acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, kf=0.0, n=0, copy=0, data=0.0, t0=time.time())
     for m in (net, clip, net_c, clip_c):
         m.train()
     while not stop.now(step):
@@ -406,6 +448,10 @@ def train_inpaint(a):
         outp = net_c(x_t.to(cdt), t, emb, g.to(cdt)).float()
         mse, vb = diff.training_losses(outp, x0, x_t, t, noise)
         loss = (mse + vb).mean()
+        kf_loss = torch.zeros(())
+        if "kf_u" in bt:
+            kf_loss = kept_final_loss(net, diff, x0, g, tv.detach().float(), bt, dev)
+            loss = loss + cfg["kept_final"] * kf_loss
         aux_loss = torch.zeros(())
         if aux is not None and cfg["text_aux"] > 0:  # on every prompt, dropped or not
             aux_loss = torch.nn.functional.cross_entropy(aux(tv.float()), torch.from_numpy(bt["aux"]).to(dev))
@@ -414,8 +460,10 @@ def train_inpaint(a):
             grp["lr"] = lr_at(step, cfg)
         opt.zero_grad(set_to_none=True)
         loss.backward()
-        for pc, p in pairs:
-            p.grad, pc.grad = (pc.grad.float() if pc.grad is not None else None), None
+        for pc, p in pairs:  # the bf16 copies' gradients, added to what the fp32 terms gave
+            if pc.grad is not None:
+                p.grad = pc.grad.float() if p.grad is None else p.grad + pc.grad.float()
+            pc.grad = None
         if cfg["grad_clip"] > 0:
             if aux is None:
                 torch.nn.utils.clip_grad_norm_(params, cfg["grad_clip"])
@@ -430,20 +478,23 @@ def train_inpaint(a):
         acc["mse"] += float(mse.mean())
         acc["vb"] += float(vb.mean())
         acc["aux"] += float(aux_loss)
+        acc["kf"] += float(kf_loss)
         acc["n"] += 1
         acc["copy"] += int(bt["copy"])
         if step % a.log_every == 0 or step == 1:
             now = time.time()
             n = acc["n"]
             rec = dict(step=step, loss=acc["loss"] / n, mse=acc["mse"] / n, vb=acc["vb"] / n, text_aux=acc["aux"] / n,
+                       kept_final=acc["kf"] / max(1, n - acc["copy"]),
                        copy_steps=acc["copy"], lr=lr_at(step - 1, cfg), sec_per_step=(now - acc["t0"]) / n,
                        data_sec_per_step=acc["data"] / n, minutes=(seconds + now - t_start) / 60)
             log.write(json.dumps(rec) + "\n")
             log.flush()
-            print("step %6d  loss %.4f  mse %.4f  vb %.4f  text-aux %.3f  %.3f s/step (data %.3f)  %.1f min"
-                  % (step, rec["loss"], rec["mse"], rec["vb"], rec["text_aux"], rec["sec_per_step"],
+            print("step %6d  loss %.4f  mse %.4f  vb %.4f  text-aux %.3f  kept-final %.3f  %.3f s/step (data %.3f)"
+                  "  %.1f min"
+                  % (step, rec["loss"], rec["mse"], rec["vb"], rec["text_aux"], rec["kept_final"], rec["sec_per_step"],
                      rec["data_sec_per_step"], rec["minutes"]), flush=True)
-            acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, n=0, copy=0, data=0.0, t0=now)
+            acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, kf=0.0, n=0, copy=0, data=0.0, t0=now)
         if time.time() - t_ckpt >= a.ckpt_minutes * 60:
             seconds += time.time() - t_start
             t_start = time.time()

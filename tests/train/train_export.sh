@@ -21,11 +21,12 @@ export OMP_NUM_THREADS=1
 "$py" scripts/train/furniture.py check
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --steps 2 --text-aux 0.1 --log-every 1
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1 --compute bf16 \
-  --attributes all,seat_thickness,seat_thickness --small-t 0.25
+  --attributes all,seat_thickness,seat_thickness --small-t 0.25 --kept-final 0.5 --kept-final-n 2
 "$py" - "$tmp/run/config.json" <<'PY'
 import json, sys
 ch = {c["key"]: c for c in json.load(open(sys.argv[1]))["changes"]}
 assert ch["compute"]["new"] == "bf16" and ch["small_t"]["new"] == 0.25 and ch["attributes"]["new"] == "all,seat_thickness,seat_thickness", ch
+assert ch["kept_final"]["new"] == 0.5 and ch["kept_final_n"]["new"] == 2, ch
 PY
 # An unknown attribute is refused by name, before any step.
 if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --attributes all,seat \
@@ -53,6 +54,71 @@ if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --sm
   echo "train.py accepted --small-t 0.5 --small-t-max 4 at batch 16"; exit 1
 fi
 grep -q -- "--small-t-max: between 8 and" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+# --kept-final: its side batch is drawn after everything else (off, and on COPY steps, the
+# batches are the stream's as before); the term is the CFG-3 x0 error on the kept points only,
+# in units of sigma(t=0): checked against networks whose predictions are known.
+"$py" - <<'PY'
+import sys
+sys.path.insert(0, "scripts/train")
+import numpy as np, torch, bpe, model as M, train as T
+cfg = dict(T.default_config(), batch=4, points=64, dense=512)
+tok = bpe.Tokenizer(bpe.learn_merges(T.F.prompt_corpus(), 50))
+src = T.PairSource(cfg)
+on = dict(cfg, kept_final=1.0, kept_final_n=3)
+seen = set()
+for step in range(40):
+    a, b = T.make_batch(src, tok, step, cfg), T.make_batch(src, tok, step, on)
+    assert "kf_u" not in a and ("kf_u" in b) == (not b["copy"]), step
+    for k in a:
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), (step, k)
+    seen.add(bool(b["copy"]))
+    if not b["copy"]:
+        assert b["kf_u"].shape == (3,) and b["kf_noise"].shape == (3, 6, 64)
+        bt = b
+assert seen == {True, False}, seen
+diff = M.Diffusion(1024)
+ac0 = diff.np["ac"][0]
+s0 = float(np.sqrt(1 / ac0 - 1))
+x0 = torch.from_numpy(T.scaled(bt["x0"]))
+g = torch.from_numpy(bt["guidance"])
+tv = torch.nn.functional.normalize(torch.randn(4, 768), dim=-1)
+kept = g[:3, 3] < 127.5
+assert 0 < int(kept.sum()) < kept.numel()
+
+def net_giving(dc, du):
+    """A network whose x0 prediction (t = 0) is the target + dc (conditional) or + du (unconditional)."""
+    def net(xv, t, emb, guid):
+        assert (t == 0).all() and torch.equal(guid[:3], g[:3]) and torch.equal(guid[3:], g[:3])
+        want = torch.cat([x0[:3] + dc, x0[:3] + du])
+        assert emb[:3].norm(dim=-1).min() > 0.5 and float(emb[3:].abs().max()) == 0.0
+        return torch.cat([(np.sqrt(1 / ac0) * xv - want) / s0, torch.zeros_like(xv)], dim=1)
+    return net
+
+L = lambda net: float(T.kept_final_loss(net, diff, x0, g, tv, bt, "cpu"))
+z = torch.zeros_like(x0[:3])
+assert L(net_giving(z, z)) < 1e-6, L(net_giving(z, z))
+d = torch.zeros_like(z); d[:, 0] = 0.5 * s0  # the conditional off by s0/2 in x: CFG 3 makes it 1.5 s0
+assert abs(L(net_giving(d, z)) - 1.5 ** 2 / 3) < 1e-3, L(net_giving(d, z))
+assert abs(L(net_giving(z, d)) - 1.0 ** 2 / 3) < 1e-3, L(net_giving(z, d))  # u + 3(c - u) = -2d
+far = torch.zeros_like(z); far[:, :3] = torch.where(kept[:, None, :].expand(-1, 3, -1), 0.0, 0.3)
+assert L(net_giving(far, z)) < 1e-6, "the masked part's error must not count"
+# eps = 0 leaves x0 = x / sqrt(abar_0) (x the VP state): the loss is the state's own error
+class Identity:
+    def __call__(self, xv, t, emb, guid):
+        self.xv = xv[:3]
+        return torch.zeros(xv.shape[0], 12, xv.shape[2])
+ident = Identity()
+got = L(ident)
+e = ((np.sqrt(1 / ac0) * ident.xv[:, :3] - x0[:3, :3]) / s0) ** 2
+want = float((e.sum(1) * kept).sum() / (3 * kept.sum()))
+assert abs(got - want) < 1e-6 * max(1.0, want), (got, want)
+print("kept_final: batches and loss as specified")
+PY
+if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --kept-final -1 \
+     >"$tmp/bad.log" 2>&1; then
+  echo "train.py accepted --kept-final -1"; exit 1
+fi
+grep -q -- "--kept-final: a weight >= 0" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
 # SIGTERM ends a run after its current step, with a final checkpoint.
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
 pid=$!
