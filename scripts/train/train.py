@@ -18,7 +18,8 @@
       sampler's last steps, which the sigma -> t truncation runs at t = 0).
       --kept-final W adds W x the error of the edit pass's output prediction on the
       kept points (t = 0, CFG 3, states as clean as the sampler's last step) on a
-      side batch of --kept-final-n examples: a training-only term, off by default.
+      side batch of --kept-final-n examples (its t spread over [0, --kept-final-tmax)):
+      a training-only term, off by default.
   train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
       The PointNet part segmenter of one category (spec D.1, D.2: NLL on
       log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
@@ -61,7 +62,7 @@ def default_config():
                 batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
                 categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32",
-                small_t=0.0, small_t_max=16, kept_final=0.0, kept_final_n=4)
+                small_t=0.0, small_t_max=16, kept_final=0.0, kept_final_n=4, kept_final_tmax=1)
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
@@ -81,8 +82,11 @@ def default_config():
 # x0 + sigma eps with sigma log-uniform between sigma-hat_63 and sigma(t=0). Run in fp32 (bf16
 # cannot resolve noise of that size on coordinates near 1), on the fp32 master networks, with
 # the text vectors detached (the text tower is not pushed to give weaker prompts).
+# kept_final_tmax > 1 spreads the side batch's t over [0, kept_final_tmax): t > 0 at its own sigma
+# (the training distribution), so the t = 0 behaviour it teaches does not jump at t = 1, where the
+# sampler's last steps cross from one to the other.
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
-                    "kept_final", "kept_final_n")
+                    "kept_final", "kept_final_n", "kept_final_tmax")
 CFG_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
 SIGMA_HAT_LAST = 1e-3 * (1.0 + 3.0 / 64)  # pointe.md 5.6: sigma_min x (1 + gamma), s_churn 3 over 64 steps
 
@@ -183,6 +187,8 @@ def make_batch(source, tok, step, cfg):
         k = min(int(cfg["kept_final_n"]), B)
         out["kf_u"] = rs.uniform(size=k)
         out["kf_noise"] = rs.standard_normal((k, 6, N)).astype(np.float32)
+        tmax = int(cfg.get("kept_final_tmax", 1))
+        out["kf_t"] = rs.integers(0, tmax, size=k) if tmax > 1 else np.zeros(k, np.int64)
     return out
 
 
@@ -208,21 +214,25 @@ def small_timesteps(t, rs, cfg):
 
 
 def kept_final_loss(net, diff, x0, g, tv, bt, dev):
-    """The kept_final term (see RESUME_OVERRIDES): the CFG-guided x0 prediction at t = 0 on the
-    kept points of the side batch, against their target, squared, in units of sigma(t=0)."""
+    """The kept_final term (see RESUME_OVERRIDES): the CFG-guided x0 prediction on the kept points
+    of the side batch, against their target, squared, in units of sigma(t); at t = 0 on states as
+    clean as the sampler's last step, at t > 0 on the training distribution."""
     k = len(bt["kf_u"])
-    s0 = float(np.sqrt(1.0 / diff.np["ac"][0] - 1.0))
-    lo, hi = np.log(SIGMA_HAT_LAST), np.log(s0)
-    sig = torch.from_numpy(np.exp(lo + bt["kf_u"] * (hi - lo)).astype(np.float32)).to(dev)[:, None, None]
+    t = torch.from_numpy(np.asarray(bt["kf_t"], np.int64)).to(dev)
+    ac = diff.np["ac"][bt["kf_t"]]
+    s_t = np.sqrt(1.0 / ac - 1.0)  # sigma of each t
+    lo, hi = np.log(SIGMA_HAT_LAST), np.log(s_t)
+    sig_np = np.where(bt["kf_t"] == 0, np.exp(lo + bt["kf_u"] * (hi - lo)), s_t)
+    sig = torch.from_numpy(sig_np.astype(np.float32)).to(dev)[:, None, None]
     x = x0[:k] + sig * torch.from_numpy(bt["kf_noise"]).to(dev)  # Karras state x0 + sigma eps
-    xv = x / torch.sqrt(sig * sig + 1.0)  # c_in (pointe.md 5.5)
-    xv2 = torch.cat([xv, xv])
-    out = net(xv2, torch.zeros(2 * k, dtype=torch.long, device=dev), torch.cat([tv[:k], torch.zeros_like(tv[:k])]),
-              torch.cat([g[:k], g[:k]]))
-    x0p = diff.x0_from_eps(xv2, 0, out[:, :6]).clamp(-1, 1)
+    xv = x / torch.sqrt(sig * sig + 1.0)  # c_in (pointe.md 5.5); at t > 0 this is q_sample
+    xv2, t2 = torch.cat([xv, xv]), torch.cat([t, t])
+    out = net(xv2, t2, torch.cat([tv[:k], torch.zeros_like(tv[:k])]), torch.cat([g[:k], g[:k]]))
+    x0p = (diff._g("sqrt_recip_ac", t2, xv2) * xv2 - diff._g("sqrt_recipm1_ac", t2, xv2) * out[:, :6]).clamp(-1, 1)
     guided = x0p[k:] + CFG_SCALE * (x0p[:k] - x0p[k:])
     kept = (g[:k, 3] < 127.5).float()  # raw guidance: kept points RGB 0, the masked part 255
-    err = (((guided[:, :3] - x0[:k, :3]) / s0) ** 2).sum(dim=1)
+    unit = torch.from_numpy(s_t.astype(np.float32)).to(dev)[:, None]
+    err = (((guided[:, :3] - x0[:k, :3]) ** 2).sum(dim=1)) / (unit * unit)
     return (err * kept).sum() / (3.0 * kept.sum()).clamp(min=1.0)
 
 
@@ -393,9 +403,9 @@ def train_inpaint(a):
     if not 0.0 <= cfg["small_t"] <= 1.0:
         raise SystemExit("--small-t: a fraction of the batch in [0, 1], not %g" % cfg["small_t"])
     small_timesteps(np.arange(cfg["batch"]), np.random.default_rng(0), cfg)  # refuses a bad --small-t-max now
-    if cfg["kept_final"] < 0 or cfg["kept_final_n"] < 1:
-        raise SystemExit("--kept-final: a weight >= 0 and --kept-final-n: at least 1, not %g and %d"
-                         % (cfg["kept_final"], cfg["kept_final_n"]))
+    if cfg["kept_final"] < 0 or cfg["kept_final_n"] < 1 or not 1 <= cfg["kept_final_tmax"] <= 1024:
+        raise SystemExit("--kept-final: a weight >= 0, --kept-final-n: at least 1 and --kept-final-tmax: "
+                         "1 to 1024, not %g, %d and %d" % (cfg["kept_final"], cfg["kept_final_n"], cfg["kept_final_tmax"]))
     if cfg["compute"] == "bf16":
         net_c, clip_c = copy.deepcopy(net).bfloat16(), copy.deepcopy(clip).bfloat16()
         pairs = list(zip(list(net_c.parameters()) + list(clip_c.parameters()), params))

@@ -76,6 +76,18 @@ for step in range(40):
         assert b["kf_u"].shape == (3,) and b["kf_noise"].shape == (3, 6, 64)
         bt = b
 assert seen == {True, False}, seen
+spread = dict(on, kept_final_tmax=8)  # t over [0, 8): drawn after the rest too
+ts = set()
+for step in range(40):
+    a, b = T.make_batch(src, tok, step, on), T.make_batch(src, tok, step, spread)
+    for k in a:
+        if k != "kf_t":
+            assert np.array_equal(np.asarray(a[k]), np.asarray(b[k])), (step, k)
+    if "kf_t" in b:
+        assert (a["kf_t"] == 0).all() and ((b["kf_t"] >= 0) & (b["kf_t"] < 8)).all()
+        ts |= set(b["kf_t"].tolist())
+        bt8 = b
+assert len(ts) > 4 and max(ts) > 0, ts
 diff = M.Diffusion(1024)
 ac0 = diff.np["ac"][0]
 s0 = float(np.sqrt(1 / ac0 - 1))
@@ -85,16 +97,18 @@ tv = torch.nn.functional.normalize(torch.randn(4, 768), dim=-1)
 kept = g[:3, 3] < 127.5
 assert 0 < int(kept.sum()) < kept.numel()
 
-def net_giving(dc, du):
-    """A network whose x0 prediction (t = 0) is the target + dc (conditional) or + du (unconditional)."""
+def net_giving(dc, du, t_expected=None):
+    """A network whose x0 prediction is the target + dc (conditional) or + du (unconditional)."""
     def net(xv, t, emb, guid):
-        assert (t == 0).all() and torch.equal(guid[:3], g[:3]) and torch.equal(guid[3:], g[:3])
+        assert torch.equal(t[:3], t[3:]) and torch.equal(guid[:3], g[:3]) and torch.equal(guid[3:], g[:3])
+        assert (t[:3].numpy() == (0 if t_expected is None else t_expected)).all()
         want = torch.cat([x0[:3] + dc, x0[:3] + du])
         assert emb[:3].norm(dim=-1).min() > 0.5 and float(emb[3:].abs().max()) == 0.0
-        return torch.cat([(np.sqrt(1 / ac0) * xv - want) / s0, torch.zeros_like(xv)], dim=1)
+        eps = (diff._g("sqrt_recip_ac", t, xv) * xv - want) / diff._g("sqrt_recipm1_ac", t, xv)
+        return torch.cat([eps, torch.zeros_like(xv)], dim=1)
     return net
 
-L = lambda net: float(T.kept_final_loss(net, diff, x0, g, tv, bt, "cpu"))
+L = lambda net, b=bt: float(T.kept_final_loss(net, diff, x0, g, tv, b, "cpu"))
 z = torch.zeros_like(x0[:3])
 assert L(net_giving(z, z)) < 1e-6, L(net_giving(z, z))
 d = torch.zeros_like(z); d[:, 0] = 0.5 * s0  # the conditional off by s0/2 in x: CFG 3 makes it 1.5 s0
@@ -102,6 +116,9 @@ assert abs(L(net_giving(d, z)) - 1.5 ** 2 / 3) < 1e-3, L(net_giving(d, z))
 assert abs(L(net_giving(z, d)) - 1.0 ** 2 / 3) < 1e-3, L(net_giving(z, d))  # u + 3(c - u) = -2d
 far = torch.zeros_like(z); far[:, :3] = torch.where(kept[:, None, :].expand(-1, 3, -1), 0.0, 0.3)
 assert L(net_giving(far, z)) < 1e-6, "the masked part's error must not count"
+assert L(net_giving(z, z, bt8["kf_t"]), bt8) < 1e-6  # at t > 0 too: the right t, exact -> 0
+s_t = torch.from_numpy(np.sqrt(1 / diff.np["ac"][bt8["kf_t"]] - 1).astype(np.float32))[:, None, None]
+assert abs(L(net_giving(d * s_t / s0, z, bt8["kf_t"]), bt8) - 1.5 ** 2 / 3) < 1e-3  # in units of sigma(t)
 # eps = 0 leaves x0 = x / sqrt(abar_0) (x the VP state): the loss is the state's own error
 class Identity:
     def __call__(self, xv, t, emb, guid):
