@@ -17,6 +17,11 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports Eigen's AVX-512 packet math as maybe-uninitialized wherever it is inlined
+  # (GCC bug 105593, a false positive: hundreds of warnings from a dozen translation units).
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 if(BLENDEDPC_NATIVE)
   # Eigen's AVX-512 path measured slower than its 256-bit path on Zen 4
   # (../shared/design/performance-notes.md), so prefer 256-bit vectors.

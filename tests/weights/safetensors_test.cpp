@@ -186,7 +186,9 @@ TEST(SafeTensors, ReadsEveryFixtureFileAsDescribed) {
       std::string fname = e.path().filename().string();
       if (!desc.contains("files") || !desc["files"].contains(fname)) continue;
       const auto& fd = desc["files"][fname];
-      if (fd.contains("size_bytes")) EXPECT_EQ(f->file_size(), fd["size_bytes"].get<uint64_t>()) << fname;
+      if (fd.contains("size_bytes")) {
+        EXPECT_EQ(f->file_size(), fd["size_bytes"].get<uint64_t>()) << fname;
+      }
       if (!fd.contains("tensors")) continue;
       for (auto it = fd["tensors"].begin(); it != fd["tensors"].end(); ++it) {
         if (!f->has(it.key())) continue;  // some descriptions cover tensors stored elsewhere
