@@ -394,6 +394,9 @@ class Diffusion:
         return int(np.interp(a, ac[::-1], idx[::-1]))  # linear in (abar_i, i), then truncated
 
     def x0_from_eps(self, x_vp, t, eps):
+        """t: an int for the whole batch, or a LongTensor [B] (one per example)."""
+        if torch.is_tensor(t):
+            return self._g("sqrt_recip_ac", t, x_vp) * x_vp - self._g("sqrt_recipm1_ac", t, x_vp) * eps
         ac = float(self.np["ac"][t])
         return np.float32(math.sqrt(1 / ac)) * x_vp - np.float32(math.sqrt(1 / ac - 1)) * eps
 

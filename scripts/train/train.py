@@ -228,7 +228,7 @@ def kept_final_loss(net, diff, x0, g, tv, bt, dev):
     xv = x / torch.sqrt(sig * sig + 1.0)  # c_in (pointe.md 5.5); at t > 0 this is q_sample
     xv2, t2 = torch.cat([xv, xv]), torch.cat([t, t])
     out = net(xv2, t2, torch.cat([tv[:k], torch.zeros_like(tv[:k])]), torch.cat([g[:k], g[:k]]))
-    x0p = (diff._g("sqrt_recip_ac", t2, xv2) * xv2 - diff._g("sqrt_recipm1_ac", t2, xv2) * out[:, :6]).clamp(-1, 1)
+    x0p = diff.x0_from_eps(xv2, t2, out[:, :6]).clamp(-1, 1)
     guided = x0p[k:] + CFG_SCALE * (x0p[:k] - x0p[k:])
     kept = (g[:k, 3] < 127.5).float()  # raw guidance: kept points RGB 0, the masked part 255
     unit = torch.from_numpy(s_t.astype(np.float32)).to(dev)[:, None]

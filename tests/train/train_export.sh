@@ -104,7 +104,8 @@ def net_giving(dc, du, t_expected=None):
         assert (t[:3].numpy() == (0 if t_expected is None else t_expected)).all()
         want = torch.cat([x0[:3] + dc, x0[:3] + du])
         assert emb[:3].norm(dim=-1).min() > 0.5 and float(emb[3:].abs().max()) == 0.0
-        eps = (diff._g("sqrt_recip_ac", t, xv) * xv - want) / diff._g("sqrt_recipm1_ac", t, xv)
+        ac = torch.from_numpy(diff.np["ac"][t.numpy()].astype(np.float32))[:, None, None]
+        eps = (xv / ac.sqrt() - want) / (1 / ac - 1).sqrt()
         return torch.cat([eps, torch.zeros_like(xv)], dim=1)
     return net
 
