@@ -19,7 +19,8 @@
       --kept-final W adds W x the error of the edit pass's output prediction on the
       kept points (t = 0, CFG 3, states as clean as the sampler's last step) on a
       side batch of --kept-final-n examples (its t spread over [0, --kept-final-tmax)):
-      a training-only term, off by default.
+      a training-only term, off by default. --kept-final-target uncond aims it at the
+      unconditional branch's detached prediction (CFG's extrapolation alone).
   train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
       The PointNet part segmenter of one category (spec D.1, D.2: NLL on
       log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
@@ -62,7 +63,8 @@ def default_config():
                 batch=16, lr=3e-4, warmup=200, grad_clip=1.0, ema=0.999,
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
                 categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32",
-                small_t=0.0, small_t_max=16, kept_final=0.0, kept_final_n=4, kept_final_tmax=1)
+                small_t=0.0, small_t_max=16, kept_final=0.0, kept_final_n=4, kept_final_tmax=1,
+                kept_final_target="truth")
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
@@ -85,8 +87,14 @@ def default_config():
 # kept_final_tmax > 1 spreads the side batch's t over [0, kept_final_tmax): t > 0 at its own sigma
 # (the training distribution), so the t = 0 behaviour it teaches does not jump at t = 1, where the
 # sampler's last steps cross from one to the other.
+# kept_final_target "uncond" aims the term at the unconditional branch's own (detached) prediction
+# instead of the target: the error is then CFG's extrapolation (scale - 1)(c - u) alone. At the
+# eps-MSE optimum c = u on the kept points (the guidance gives them; the prompt tells nothing
+# more about them), so this term asks for no accuracy the objective does not, only that the
+# prompt leave the kept points' prediction alone.
+KEPT_FINAL_TARGETS = ("truth", "uncond")
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
-                    "kept_final", "kept_final_n", "kept_final_tmax")
+                    "kept_final", "kept_final_n", "kept_final_tmax", "kept_final_target")
 CFG_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
 SIGMA_HAT_LAST = 1e-3 * (1.0 + 3.0 / 64)  # pointe.md 5.6: sigma_min x (1 + gamma), s_churn 3 over 64 steps
 
@@ -213,10 +221,11 @@ def small_timesteps(t, rs, cfg):
     return t
 
 
-def kept_final_loss(net, diff, x0, g, tv, bt, dev):
+def kept_final_loss(net, diff, x0, g, tv, bt, dev, target="truth"):
     """The kept_final term (see RESUME_OVERRIDES): the CFG-guided x0 prediction on the kept points
-    of the side batch, against their target, squared, in units of sigma(t); at t = 0 on states as
-    clean as the sampler's last step, at t > 0 on the training distribution."""
+    of the side batch, against their target ("truth") or the unconditional branch's detached
+    prediction ("uncond"), squared, in units of sigma(t); at t = 0 on states as clean as the
+    sampler's last step, at t > 0 on the training distribution."""
     k = len(bt["kf_u"])
     t = torch.from_numpy(np.asarray(bt["kf_t"], np.int64)).to(dev)
     ac = diff.np["ac"][bt["kf_t"]]
@@ -229,10 +238,14 @@ def kept_final_loss(net, diff, x0, g, tv, bt, dev):
     xv2, t2 = torch.cat([xv, xv]), torch.cat([t, t])
     out = net(xv2, t2, torch.cat([tv[:k], torch.zeros_like(tv[:k])]), torch.cat([g[:k], g[:k]]))
     x0p = diff.x0_from_eps(xv2, t2, out[:, :6]).clamp(-1, 1)
-    guided = x0p[k:] + CFG_SCALE * (x0p[:k] - x0p[k:])
+    if target == "uncond":
+        u = x0p[k:].detach()
+        guided, want = u + CFG_SCALE * (x0p[:k] - u), u
+    else:
+        guided, want = x0p[k:] + CFG_SCALE * (x0p[:k] - x0p[k:]), x0[:k]
     kept = (g[:k, 3] < 127.5).float()  # raw guidance: kept points RGB 0, the masked part 255
     unit = torch.from_numpy(s_t.astype(np.float32)).to(dev)[:, None]
-    err = (((guided[:, :3] - x0[:k, :3]) ** 2).sum(dim=1)) / (unit * unit)
+    err = (((guided[:, :3] - want[:, :3]) ** 2).sum(dim=1)) / (unit * unit)
     return (err * kept).sum() / (3.0 * kept.sum()).clamp(min=1.0)
 
 
@@ -406,6 +419,8 @@ def train_inpaint(a):
     if cfg["kept_final"] < 0 or cfg["kept_final_n"] < 1 or not 1 <= cfg["kept_final_tmax"] <= 1024:
         raise SystemExit("--kept-final: a weight >= 0, --kept-final-n: at least 1 and --kept-final-tmax: "
                          "1 to 1024, not %g, %d and %d" % (cfg["kept_final"], cfg["kept_final_n"], cfg["kept_final_tmax"]))
+    if cfg["kept_final_target"] not in KEPT_FINAL_TARGETS:
+        raise SystemExit("--kept-final-target: one of %s, not %r" % (", ".join(KEPT_FINAL_TARGETS), cfg["kept_final_target"]))
     if cfg["compute"] == "bf16":
         net_c, clip_c = copy.deepcopy(net).bfloat16(), copy.deepcopy(clip).bfloat16()
         pairs = list(zip(list(net_c.parameters()) + list(clip_c.parameters()), params))
@@ -460,7 +475,7 @@ def train_inpaint(a):
         loss = (mse + vb).mean()
         kf_loss = torch.zeros(())
         if "kf_u" in bt:
-            kf_loss = kept_final_loss(net, diff, x0, g, tv.detach().float(), bt, dev)
+            kf_loss = kept_final_loss(net, diff, x0, g, tv.detach().float(), bt, dev, cfg["kept_final_target"])
             loss = loss + cfg["kept_final"] * kf_loss
         aux_loss = torch.zeros(())
         if aux is not None and cfg["text_aux"] > 0:  # on every prompt, dropped or not

@@ -130,6 +130,29 @@ got = L(ident)
 e = ((np.sqrt(1 / ac0) * ident.xv[:, :3] - x0[:3, :3]) / s0) ** 2
 want = float((e.sum(1) * kept).sum() / (3 * kept.sum()))
 assert abs(got - want) < 1e-6 * max(1.0, want), (got, want)
+# target "uncond": the error is CFG's extrapolation (scale - 1)(c - u) alone, u detached
+Lu = lambda net, b=bt: T.kept_final_loss(net, diff, x0, g, tv, b, "cpu", "uncond")
+assert float(Lu(net_giving(z, z))) < 1e-6
+assert abs(float(Lu(net_giving(d, z))) - 1.5 ** 2 / 3) < 1e-3  # 3 (c - u) = 1.5 s0
+assert abs(float(Lu(net_giving(z, d))) - 1.5 ** 2 / 3) < 1e-3  # c - u = -d: the same
+assert float(Lu(net_giving(d, d))) < 1e-6, "c = u: nothing to extrapolate, whatever the target"
+assert float(Lu(net_giving(far, z))) < 1e-6, "the masked part's error must not count"
+class Halves(torch.nn.Module):
+    """eps = a (first, conditional half) or b (second, unconditional half): which branch gets a gradient."""
+    def __init__(self):
+        super().__init__()
+        self.a, self.b = torch.nn.Parameter(torch.tensor(0.3)), torch.nn.Parameter(torch.tensor(-0.2))
+    def forward(self, xv, t, emb, guid):
+        e = torch.cat([self.a.expand_as(xv[:3]), self.b.expand_as(xv[3:])])
+        return torch.cat([e, torch.zeros_like(xv)], dim=1)
+h = Halves()
+Lu(h).backward()
+assert h.b.grad is None or float(h.b.grad.abs()) == 0.0, "uncond: the unconditional branch is the fixed target"
+assert float(h.a.grad.abs()) > 0
+h2 = Halves()
+L2 = T.kept_final_loss(h2, diff, x0, g, tv, bt, "cpu")
+L2.backward()
+assert float(h2.b.grad.abs()) > 0, "truth: both branches learn"
 print("kept_final: batches and loss as specified")
 PY
 if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --kept-final -1 \
@@ -137,6 +160,11 @@ if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --ke
   echo "train.py accepted --kept-final -1"; exit 1
 fi
 grep -q -- "--kept-final: a weight >= 0" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --kept-final-target guess \
+     >"$tmp/bad.log" 2>&1; then
+  echo "train.py accepted --kept-final-target guess"; exit 1
+fi
+grep -q -- "--kept-final-target: one of truth, uncond, not 'guess'" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
 # SIGTERM ends a run after its current step, with a final checkpoint.
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
 pid=$!
