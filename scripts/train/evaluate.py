@@ -22,7 +22,10 @@ Reported (table on stdout, everything in OUT/eval.json):
     prompted direction, "half" = moved by >= 50 % of the true difference;
     acceptance: half in >= 9 of 10 per direction, and the kept region's Chamfer to
     the input <= the COPY pass's on the same sources and points ("kept" vs
-    "copy-kept", means over the row; "copy-all" is the COPY's whole-shape Chamfer).
+    "copy-kept", means over the row; "copy-all" is the COPY's whole-shape Chamfer);
+    a pair passes when both its directions do (acceptance: at least 6 pairs).
+    "over" (not part of the acceptance) counts the shapes whose part moved more than
+    twice the true change: farther from the target than the source was.
   * segmentation: point accuracy of the PointNet segmenters on held-out shapes
     (acceptance >= 90 %); with --bpc-forward also the C++ segmenter's labels.
   * --cpp: the same edits through the C++ engine (`blendedpc edit` on the exported
@@ -53,6 +56,7 @@ import model as M  # noqa: E402
 from train import to_pointe_raw  # noqa: E402
 
 STREAM_EVAL = 50
+ACCEPT_PAIRS = 6  # issue 9: at least 6 attribute pairs pass, both directions
 
 
 def chamfer(a, b):
@@ -342,8 +346,9 @@ def summarize(cases, eng, a):
           % (copy_all, same_all, copy_all / same_all, "PASS" if ok_copy else "fail"))
     rows = []
     print("\n[%s] edits (%d shapes per direction; the attribute measured on the edited points):" % (tag, a.shapes))
-    print("  %-20s %-3s %-30s %6s %6s %8s %8s %9s %9s %5s" % ("attribute", "dir", "prompt", "right", ">=50%",
-                                                             "med.frac", "kept", "copy-kept", "copy-all", ""))
+    print("  %-20s %-3s %-30s %6s %6s %6s %8s %8s %9s %9s %5s" % ("attribute", "dir", "prompt", "right", ">=50%",
+                                                                   "over", "med.frac", "kept", "copy-kept",
+                                                                   "copy-all", ""))
     all_pass = True
     for attr in a.attributes:
         for d in (-1, 1):
@@ -351,6 +356,10 @@ def summarize(cases, eng, a):
             rs = [c[eng] for c in cs]
             right = sum(r["right"] for r in rs)
             half = sum(r["half"] for r in rs)
+            # Not part of the acceptance: "over" counts the shapes whose part moved more than
+            # twice the true change, i.e. ended farther from the target than the source was
+            # (collapsed legs measure as "right" and ">= 50 %").
+            over = sum(bool(r["fraction"] > 2.0) for r in rs)
             medf = float(np.median([r["fraction"] for r in rs]))
             kept = float(np.mean([r["kept_chamfer"] for r in rs]))
             # The kept region is held to the COPY pass on the same sources and
@@ -361,14 +370,19 @@ def summarize(cases, eng, a):
             copy_kept = float(np.mean([r["copy_kept_chamfer"] for r in rs]))
             ok = half >= int(np.ceil(0.9 * len(rs))) and kept <= copy_kept
             all_pass &= ok
-            rows.append(dict(attribute=attr, direction=d, prompt=cs[0]["prompt"], right=right, half=half, n=len(rs),
+            rows.append(dict(attribute=attr, direction=d, prompt=cs[0]["prompt"], right=right, half=half, over=over,
+                             n=len(rs),
                              median_fraction=medf, kept_chamfer=kept, copy_kept_chamfer=copy_kept,
                              copy_chamfer_same_sources=copy_row, passed=ok))
-            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %8.2f %8.5f %9.5f %9.5f %5s"
-                  % (attr, "-" if d < 0 else "+", cs[0]["prompt"][:30], right, len(rs), half, len(rs), medf, kept,
-                     copy_kept, copy_row, "PASS" if ok else "fail"))
+            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %3d/%-2d %8.2f %8.5f %9.5f %9.5f %5s"
+                  % (attr, "-" if d < 0 else "+", cs[0]["prompt"][:30], right, len(rs), half, len(rs), over, len(rs),
+                     medf, kept, copy_kept, copy_row, "PASS" if ok else "fail"))
+    both = [attr for attr in a.attributes if all(r["passed"] for r in rows if r["attribute"] == attr)]
+    print("  pairs passing both directions: %d of %d (acceptance >= %d)%s"
+          % (len(both), len(a.attributes), ACCEPT_PAIRS, (": " + ", ".join(both)) if both else ""))
     return dict(copy_chamfer=copy_cd, copy_chamfer_all=copy_all, same_category_chamfer=same,
-                same_category_chamfer_all=same_all, copy_pass=ok_copy, edits=rows, edits_pass=all_pass)
+                same_category_chamfer_all=same_all, copy_pass=ok_copy, edits=rows, edits_pass=all_pass,
+                pairs_both_ways=both, pairs_pass=len(both) >= ACCEPT_PAIRS)
 
 
 def main(argv=None):

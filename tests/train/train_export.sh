@@ -191,3 +191,28 @@ assert len(rows) == 4 and all(r["n"] == 2 for r in rows), rows
 assert len(j["cases"]) == 8 and len(j["renders"]) == 4, (len(j["cases"]), j["renders"])
 assert set(j["segmentation"]) == {"chair", "table", "lamp"}, j["segmentation"]
 PY
+# The acceptance table on hand-made rows: attribute "a" passes both ways (one shape of each
+# direction overshoots: counted in "over", not a failure); "b" has 8/10 at >= 50 % one way and
+# its kept region 1e-5 worse than the COPY's the other, so it fails both.
+"$py" - <<'PY'
+import sys, types
+sys.path.insert(0, "scripts/train")
+import evaluate as V
+def row(frac, kept, copy_kept):
+    return dict(fraction=frac, right=frac > 0, half=frac >= 0.5, kept_chamfer=kept,
+                copy_kept_chamfer=copy_kept, copy_chamfer=0.003)
+cases = []
+for attr in ("a", "b"):
+    for d in (-1, 1):
+        for i in range(10):
+            frac = 2.5 if i == 0 and attr == "a" else (0.3 if attr == "b" and d < 0 and i < 2 else 1.0)
+            kept = 0.00201 if attr == "b" and d > 0 else 0.0019
+            cases.append(dict(attr=attr, dir=d, cat="chair", prompt="p", src=[[0.1 * i, 0, 0]],
+                              cpp=row(frac, kept, 0.002)))
+s = V.summarize(cases, "cpp", types.SimpleNamespace(attributes=["a", "b"], shapes=10))
+got = {(r["attribute"], r["direction"]): (r["half"], r["over"], r["passed"]) for r in s["edits"]}
+assert got == {("a", -1): (10, 1, True), ("a", 1): (10, 1, True), ("b", -1): (8, 0, False),
+               ("b", 1): (10, 0, False)}, got
+assert s["pairs_both_ways"] == ["a"] and s["pairs_pass"] is False, s
+print("evaluate.summarize: rows and pair count as constructed")
+PY
