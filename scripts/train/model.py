@@ -428,11 +428,20 @@ def masked_guidance(full_guidance, mask):
     return torch.where(m, fill, g)
 
 
-def karras_sigmas(steps, sigma_min=1e-3, sigma_max=120.0, rho=7.0):
+GUIDANCE_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
+STEPS, SIGMA_MIN, SIGMA_MAX, S_CHURN = 64, 1e-3, 120.0, 3.0  # pointe.md 5.6: the base model's sampler
+
+
+def karras_sigmas(steps, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=7.0):
     ramp = np.linspace(0, 1, steps, dtype=np.float32).astype(np.float64)
     lo, hi = sigma_min ** (1 / rho), sigma_max ** (1 / rho)
     s = (hi + ramp * (lo - hi)) ** rho
     return np.append(s, 0.0)
+
+
+def churn_gamma(steps, s_churn=S_CHURN):
+    """The churn factor of every step (pointe.md 5.6): sigma-hat = sigma (1 + gamma)."""
+    return min(s_churn / steps, math.sqrt(2) - 1)
 
 
 @torch.no_grad()
@@ -454,8 +463,8 @@ def denoise(model, diff, x, sigma, emb, guidance, scale):
 
 
 @torch.no_grad()
-def karras_sample(model, diff, emb, guidance, steps=64, sigma_max=120.0, sigma_min=1e-3, s_churn=3.0,
-                  guidance_scale=3.0, generator=None, x_T=None, eps=None, start=0, pin=None, record=False):
+def karras_sample(model, diff, emb, guidance, steps=STEPS, sigma_max=SIGMA_MAX, sigma_min=SIGMA_MIN, s_churn=S_CHURN,
+                  guidance_scale=GUIDANCE_SCALE, generator=None, x_T=None, eps=None, start=0, pin=None, record=False):
     """Heun with churn (pointe.md §5.6). Returns (last x0 prediction [B,6,N] scaled, trajectory).
     x_T / eps: the initial noise and per-step churn noises to reuse (drawn if None);
     start: first step (the edit pass starts at tau from the copy's x_{tau-1});
@@ -469,7 +478,7 @@ def karras_sample(model, diff, emb, guidance, steps=64, sigma_max=120.0, sigma_m
     if eps is None:
         eps = [torch.randn(shape, generator=generator, device=dev) for _ in range(steps)]
     x = x_T.clone() if start == 0 else pin[0][start - 1].clone()
-    gamma = min(s_churn / steps, math.sqrt(2) - 1)
+    gamma = churn_gamma(steps, s_churn)
     traj, D = [], None
     for i in range(start, steps):
         s_i = sig[i]
@@ -495,7 +504,7 @@ def karras_sample(model, diff, emb, guidance, steps=64, sigma_max=120.0, sigma_m
 
 
 @torch.no_grad()
-def blended_edit(model, diff, full_guidance, mask, copy_emb, edit_emb, steps=64, t_r=20, guidance_scale=3.0,
+def blended_edit(model, diff, full_guidance, mask, copy_emb, edit_emb, steps=STEPS, t_r=20, guidance_scale=GUIDANCE_SCALE,
                  generator=None, mode="blend"):
     """BlendedPC (A.7): copy pass with the full guidance and "COPY"; edit pass with the masked
     guidance and the prompt, from step tau = steps - t_r, kept points pinned to the copy

@@ -95,8 +95,8 @@ def default_config():
 KEPT_FINAL_TARGETS = ("truth", "uncond")
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
                     "kept_final", "kept_final_n", "kept_final_tmax", "kept_final_target")
-CFG_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
-SIGMA_HAT_LAST = 1e-3 * (1.0 + 3.0 / 64)  # pointe.md 5.6: sigma_min x (1 + gamma), s_churn 3 over 64 steps
+CFG_SCALE = M.GUIDANCE_SCALE
+SIGMA_HAT_LAST = M.karras_sigmas(M.STEPS)[M.STEPS - 1] * (1.0 + M.churn_gamma(M.STEPS))  # the output's step
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
 # direction) or COPY. A linear head on the text vector is trained to tell them apart, so the
@@ -191,11 +191,11 @@ def make_batch(source, tok, step, cfg):
     drop = rs.uniform(size=B) < cfg["text_drop"]
     noise = rs.standard_normal((B, 6, N)).astype(np.float32)
     out = dict(x0=x0, guidance=g, tokens=tokens, t=t, drop=drop, noise=noise, copy=copy, aux=aux)
-    if cfg.get("kept_final", 0.0) > 0 and not copy:  # drawn last: the stream before is unchanged
+    if cfg["kept_final"] > 0 and not copy:  # drawn last: the stream before is unchanged
         k = min(int(cfg["kept_final_n"]), B)
         out["kf_u"] = rs.uniform(size=k)
         out["kf_noise"] = rs.standard_normal((k, 6, N)).astype(np.float32)
-        tmax = int(cfg.get("kept_final_tmax", 1))
+        tmax = int(cfg["kept_final_tmax"])
         out["kf_t"] = rs.integers(0, tmax, size=k) if tmax > 1 else np.zeros(k, np.int64)
     return out
 
@@ -204,10 +204,10 @@ def small_timesteps(t, rs, cfg):
     """The first round(small_t x B) of the batch's t redrawn, distinct, from [0, small_t_max);
     the others, where they fall in that range, redrawn from above it, so all stay distinct.
     Draws nothing when small_t is 0 (the stream, and every batch, as before)."""
-    k = int(round(cfg.get("small_t", 0.0) * len(t)))
+    k = int(round(cfg["small_t"] * len(t)))
     if k <= 0:
         return t
-    lo = int(cfg.get("small_t_max", 16))
+    lo = int(cfg["small_t_max"])
     if not (k <= lo < 1024 - len(t)):
         raise SystemExit("--small-t-max: between %d and %d for --small-t %g at batch %d, not %d"
                          % (k, 1024 - len(t) - 1, cfg["small_t"], len(t), lo))
