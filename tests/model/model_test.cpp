@@ -9,6 +9,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/model/random_weights.hpp"
 #include "model_test_util.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 // Counts operator new calls (the forwards must allocate nothing once warm).
@@ -42,15 +43,12 @@ const InpaintEConfig kTiny = inpaint_e_config(32, 2, 4, 40);
 const UpsamplerConfig kTinyUp = upsampler_config(32, 2, 2, 48, 16);
 
 std::string load_error(const std::filesystem::path& p, bool upsampler = false) {
-  try {
+  return bpc::testing::error_message([&] {
     if (upsampler)
       Upsampler::load(p);
     else
       InpaintE::load(p);
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
+  });
 }
 
 // A copy of a writer's tensors with one changed: dropped, reshaped or added.

@@ -5,24 +5,16 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <functional>
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/segment/csv.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::segment;
+using bpc::testing::error_message;
 
 namespace {
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const bpc::InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
 
 TEST(Parts, TablesFollowBlendedPcLabelOrder) {
   EXPECT_EQ(find_category("chair").parts, (std::vector<std::string>{"back", "seat", "leg", "arm"}));
@@ -36,9 +28,9 @@ TEST(Parts, TablesFollowBlendedPcLabelOrder) {
 }
 
 TEST(Parts, UnknownCategoryAndSofaAreInputErrorsThatSaySo) {
-  EXPECT_NE(error_of([] { find_category("car"); }).find("expected one of chair, table, lamp"), std::string::npos);
+  EXPECT_NE(error_message([] { find_category("car"); }).find("expected one of chair, table, lamp"), std::string::npos);
   EXPECT_FALSE(find_category("sofa").has_segmenter);
-  auto msg = error_of([] { extract_part("sofa", "thicker legs"); });
+  auto msg = error_message([] { extract_part("sofa", "thicker legs"); });
   EXPECT_NE(msg.find("no part segmenter"), std::string::npos) << msg;
 }
 
@@ -96,7 +88,7 @@ TEST(Parts, TableOutlineWordsNameTheTopOnlyWhenNoPartIsNamed) {
 }
 
 TEST(Parts, NoPartNamedListsThePartsAndSuggestsPartFlag) {
-  auto msg = error_of([] { extract_part("chair", "it looks uncomfortable"); });
+  auto msg = error_message([] { extract_part("chair", "it looks uncomfortable"); });
   EXPECT_NE(msg.find("back, seat, leg, arm"), std::string::npos) << msg;
   EXPECT_NE(msg.find("--part"), std::string::npos) << msg;
 }
@@ -107,7 +99,7 @@ TEST(Parts, ExplicitPartAlwaysWinsAndIsChecked) {
   EXPECT_TRUE(c.explicit_part);
   EXPECT_EQ(resolve_part("chair", "", "legs").part, "leg");  // a synonym/plural of a part is accepted
   EXPECT_EQ(resolve_part("chair", "thinner legs", "").part, "leg");
-  auto msg = error_of([] { resolve_part("chair", "thinner legs", "shade"); });
+  auto msg = error_message([] { resolve_part("chair", "thinner legs", "shade"); });
   EXPECT_NE(msg.find("not a part of a chair"), std::string::npos) << msg;
   EXPECT_NE(msg.find("back, seat, leg, arm"), std::string::npos) << msg;
 }
@@ -197,12 +189,12 @@ TEST(Csv, PythonListFieldWithNestedQuotesAsInShapeTalk) {
 }
 
 TEST(Csv, WrongFieldCountUnterminatedQuoteAndMissingColumnAreInputErrors) {
-  auto m1 = error_of([] { parse_csv("a,b\n1,2,3\n", "f.csv"); });
+  auto m1 = error_message([] { parse_csv("a,b\n1,2,3\n", "f.csv"); });
   EXPECT_NE(m1.find("f.csv: line 2: 3 fields, expected 2"), std::string::npos) << m1;
-  auto m2 = error_of([] { parse_csv("a,b\n1,\"2\n", "f.csv"); });
+  auto m2 = error_message([] { parse_csv("a,b\n1,\"2\n", "f.csv"); });
   EXPECT_NE(m2.find("unterminated"), std::string::npos) << m2;
   auto t = parse_csv("a,b\n1,2\n", "f.csv");
-  auto m3 = error_of([&] { t.column("c"); });
+  auto m3 = error_message([&] { t.column("c"); });
   EXPECT_NE(m3.find("no column 'c'"), std::string::npos) << m3;
 }
 

@@ -4,30 +4,22 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <functional>
 #include <random>
 #include <set>
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::segment;
+using bpc::testing::error_message;
 using bpc::weights::DType;
 using bpc::weights::SafeTensorsFile;
 using bpc::weights::SafeTensorsWriter;
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const bpc::InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
 
 Points random_points(int n, uint64_t seed) {
   std::mt19937_64 g(seed);
@@ -120,17 +112,17 @@ TEST_F(PointNetTiny, RejectsAnotherKindAnotherCategoryAndMissingKind) {
   auto w = tiny_pointnet_seg_weights(4, 7, "chair");
   w.set_model("pointnet-cls", {{"k", 4}});
   w.write(other);
-  auto m1 = error_of([&] { PointNetSeg::load(other); });
+  auto m1 = error_message([&] { PointNetSeg::load(other); });
   EXPECT_NE(m1.find("kind is 'pointnet-cls', expected 'pointnet-seg'"), std::string::npos) << m1;
 
   PointNetLoadOptions table;
   table.expected_category = "table";
-  auto m2 = error_of([&] { PointNetSeg::load(path(), table); });
+  auto m2 = error_message([&] { PointNetSeg::load(path(), table); });
   EXPECT_NE(m2.find("model is for category 'chair', expected 'table'"), std::string::npos) << m2;
 
   const fs::path fixture = bpc::testing::fixtures_dir() / "pointnet_seg" / "model.safetensors";
   if (fs::exists(fixture)) {  // a bare state dict: only with require_kind = false
-    auto m3 = error_of([&] { PointNetSeg::load(fixture); });
+    auto m3 = error_message([&] { PointNetSeg::load(fixture); });
     EXPECT_NE(m3.find("kind is '(none)'"), std::string::npos) << m3;
     PointNetLoadOptions bare;
     bare.require_kind = false;
@@ -141,20 +133,21 @@ TEST_F(PointNetTiny, RejectsAnotherKindAnotherCategoryAndMissingKind) {
 TEST_F(PointNetTiny, MissingExtraOrMisshapenTensorsAreNamed) {
   auto p = *dir_ / "variant.safetensors";
   write_variant(path(), p, "feat.bn2.running_var", "");
-  auto m1 = error_of([&] { PointNetSeg::load(p); });
+  auto m1 = error_message([&] { PointNetSeg::load(p); });
   EXPECT_NE(m1.find("feat.bn2.running_var"), std::string::npos) << m1;
   write_variant(path(), p, "", "feat.fstn.conv1.weight");
-  auto m2 = error_of([&] { PointNetSeg::load(p); });
+  auto m2 = error_message([&] { PointNetSeg::load(p); });
   EXPECT_NE(m2.find("feat.fstn.conv1.weight"), std::string::npos) << m2;
   write_variant(path(), p, "", "", "feat.stn.fc2.weight");
-  auto m3 = error_of([&] { PointNetSeg::load(p); });
+  auto m3 = error_message([&] { PointNetSeg::load(p); });
   EXPECT_NE(m3.find("feat.stn.fc2.weight"), std::string::npos) << m3;
 }
 
 TEST(PointNet, TinyWeightsCheckKAgainstTheCategory) {
-  auto m = error_of([] { tiny_pointnet_seg_weights(3, 1, "chair"); });
+  auto m = error_message([] { tiny_pointnet_seg_weights(3, 1, "chair"); });
   EXPECT_NE(m.find("a chair has 4 parts"), std::string::npos) << m;
-  EXPECT_NE(error_of([] { tiny_pointnet_seg_weights(2, 1, "sofa"); }).find("no part segmenter"), std::string::npos);
+  EXPECT_NE(error_message([] { tiny_pointnet_seg_weights(2, 1, "sofa"); }).find("no part segmenter"),
+            std::string::npos);
 }
 
 TEST_F(PointNetTiny, ForwardIsPermutationEquivariantAndNormalised) {

@@ -6,28 +6,20 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <functional>
 #include <random>
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/io/fps.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/segment/kdtree.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::segment;
+using bpc::testing::error_message;
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const bpc::Error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
 
 Points random_points(int n, uint64_t seed, float sigma = 0.3f) {
   std::mt19937_64 g(seed);
@@ -57,15 +49,16 @@ TEST(SegmentFrames, UnitSphereNormalisationCentresByMeanAndScalesByMaxNorm) {
   EXPECT_NEAR(q.rowwise().norm().maxCoeff(), 1.0f, 1e-6);
   Points same(20, 3);
   same.setConstant(0.5f);
-  EXPECT_NE(error_of([&] { center_unit_sphere_mean(same); }).find("all points coincide"), std::string::npos);
+  EXPECT_NE(error_message<bpc::Error>([&] { center_unit_sphere_mean(same); }).find("all points coincide"),
+            std::string::npos);
 }
 
 TEST(SegmentInput, TooFewPointsAndNaNAreInputErrorsStatingTheMinimum) {
-  auto m1 = error_of([] { check_points(random_points(kMinSegmentPoints - 1, 2), "cloud.ply"); });
+  auto m1 = error_message<bpc::Error>([] { check_points(random_points(kMinSegmentPoints - 1, 2), "cloud.ply"); });
   EXPECT_NE(m1.find("cloud.ply: 15 points; part segmentation needs at least 16"), std::string::npos) << m1;
   Points p = random_points(100, 3);
   p(42, 1) = std::nanf("");
-  auto m2 = error_of([&] { check_points(p, "cloud.ply"); });
+  auto m2 = error_message<bpc::Error>([&] { check_points(p, "cloud.ply"); });
   EXPECT_NE(m2.find("point 42 has a NaN"), std::string::npos) << m2;
   EXPECT_NO_THROW(check_points(random_points(kMinSegmentPoints, 2), "x"));
 }
@@ -76,15 +69,15 @@ TEST(SegmentInput, ModelOfAnotherCategoryAndSofaAreRejected) {
   auto net = load_segmenter(dir.path(), "chair");
   auto seg = segment_pointcloud(net, "chair", random_points(64, 4));
   EXPECT_EQ(seg.labels.size(), 64u);
-  auto m1 = error_of([&] { segment_pointcloud(net, "lamp", random_points(64, 4)); });
+  auto m1 = error_message<bpc::Error>([&] { segment_pointcloud(net, "lamp", random_points(64, 4)); });
   EXPECT_NE(m1.find("model is for category 'chair', not 'lamp'"), std::string::npos) << m1;
-  auto m2 = error_of([&] { load_segmenter(dir.path(), "table"); });
+  auto m2 = error_message<bpc::Error>([&] { load_segmenter(dir.path(), "table"); });
   EXPECT_NE(m2.find("pointnet-seg-table.safetensors"), std::string::npos) << m2;
-  auto m3 = error_of([&] { load_segmenter(dir.path(), "sofa"); });
+  auto m3 = error_message<bpc::Error>([&] { load_segmenter(dir.path(), "sofa"); });
   EXPECT_NE(m3.find("no part segmenter"), std::string::npos) << m3;
   // A misnamed file: the category inside wins over the file name.
   fs::copy_file(dir / "pointnet-seg-chair.safetensors", dir / "pointnet-seg-lamp.safetensors");
-  auto m4 = error_of([&] { load_segmenter(dir.path(), "lamp"); });
+  auto m4 = error_message<bpc::Error>([&] { load_segmenter(dir.path(), "lamp"); });
   EXPECT_NE(m4.find("model is for category 'chair', expected 'lamp'"), std::string::npos) << m4;
 }
 
@@ -109,7 +102,7 @@ TEST(SegmentLabels, SanityCheckRejectsALabelOutsideTheCategoryTable) {
   w.write(dir / "label3.safetensors");
   auto net = PointNetSeg::load(dir / "label3.safetensors");
   EXPECT_TRUE(net.config().category.empty());
-  auto m = error_of([&] { segment_pointcloud(net, "table", random_points(100, 6)); });
+  auto m = error_message<bpc::Error>([&] { segment_pointcloud(net, "table", random_points(100, 6)); });
   EXPECT_NE(m.find("predicted label 3 at point 0 is not a table part"), std::string::npos) << m;
   EXPECT_NO_THROW(segment_pointcloud(net, "chair", random_points(100, 6)));  // 3 = arm
 }
@@ -148,7 +141,7 @@ TEST(SegmentLabels, TransferIsIdentityOnTheSameCloudAndIndicesPartitionIt) {
   for (auto i : part) EXPECT_EQ(labels[i], 2);
   for (auto i : kept) EXPECT_NE(labels[i], 2);
   EXPECT_TRUE(std::is_sorted(kept.begin(), kept.end()));
-  EXPECT_NE(error_of([&] { transfer_labels(p, std::vector<int>(3), p); }).find("3 labels for 1024"),
+  EXPECT_NE(error_message<bpc::Error>([&] { transfer_labels(p, std::vector<int>(3), p); }).find("3 labels for 1024"),
             std::string::npos);
 }
 
