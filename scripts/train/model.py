@@ -444,6 +444,11 @@ def churn_gamma(steps, s_churn=S_CHURN):
     return min(s_churn / steps, math.sqrt(2) - 1)
 
 
+def cfg_x0(c, u, scale):
+    """Classifier-free guidance on x0 (blendedpc.md A.6): u + scale (c - u)."""
+    return u + scale * (c - u)
+
+
 @torch.no_grad()
 def denoise(model, diff, x, sigma, emb, guidance, scale):
     """GaussianToKarrasDenoiser + CFG in x0 space (pointe.md §3.3, §5.5). x [B,6,N] Karras state."""
@@ -456,8 +461,7 @@ def denoise(model, diff, x, sigma, emb, guidance, scale):
         out = model(torch.cat([xv, xv]), torch.cat([tt, tt]), torch.cat([emb, torch.zeros_like(emb)]),
                     torch.cat([guidance, guidance]))
         x0 = diff.x0_from_eps(torch.cat([xv, xv]), t, out[:, :6]).clamp(-1, 1)
-        c, u = x0[:b], x0[b:]
-        return u + scale * (c - u)
+        return cfg_x0(x0[:b], x0[b:], scale)
     out = model(xv, tt, emb, guidance)
     return diff.x0_from_eps(xv, t, out[:, :6]).clamp(-1, 1)
 

@@ -95,7 +95,6 @@ def default_config():
 KEPT_FINAL_TARGETS = ("truth", "uncond")
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
                     "kept_final", "kept_final_n", "kept_final_tmax", "kept_final_target")
-CFG_SCALE = M.GUIDANCE_SCALE
 SIGMA_HAT_LAST = M.karras_sigmas(M.STEPS)[M.STEPS - 1] * (1.0 + M.churn_gamma(M.STEPS))  # the output's step
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
@@ -238,11 +237,11 @@ def kept_final_loss(net, diff, x0, g, tv, bt, dev, target="truth"):
     xv2, t2 = torch.cat([xv, xv]), torch.cat([t, t])
     out = net(xv2, t2, torch.cat([tv[:k], torch.zeros_like(tv[:k])]), torch.cat([g[:k], g[:k]]))
     x0p = diff.x0_from_eps(xv2, t2, out[:, :6]).clamp(-1, 1)
+    c, u = x0p[:k], x0p[k:]
     if target == "uncond":
-        u = x0p[k:].detach()
-        guided, want = u + CFG_SCALE * (x0p[:k] - u), u
-    else:
-        guided, want = x0p[k:] + CFG_SCALE * (x0p[:k] - x0p[k:]), x0[:k]
+        u = u.detach()
+    guided = M.cfg_x0(c, u, M.GUIDANCE_SCALE)
+    want = u if target == "uncond" else x0[:k]
     kept = (g[:k, 3] < 127.5).float()  # raw guidance: kept points RGB 0, the masked part 255
     unit = torch.from_numpy(s_t.astype(np.float32)).to(dev)[:, None]
     err = (((guided[:, :3] - want[:, :3]) ** 2).sum(dim=1)) / (unit * unit)
