@@ -90,7 +90,7 @@ def inpaint_inputs(net, B, seed):
 def check_inpaint(tool, path, tmp, tag):
     t, kind, cfg = E.read(path)
     net = M.InpaintE(cfg["width"], cfg["layers"], cfg["heads"], cfg["n_points"], cfg["clip_dim"])
-    E._load_into(net, t)
+    E.load_into(net, t)
     x, tt, emb, g = inpaint_inputs(net, 4, 3)
     with torch.no_grad():
         ref64 = net.double()(torch.from_numpy(x).double(), torch.from_numpy(tt).long(),
@@ -127,7 +127,7 @@ def check_clip(tool, path, tmp):
     merges = bytes(t["bpe_merges"]).decode("utf-8")
     tok = E.bpe.Tokenizer(merges)
     clip = M.ClipText(tok.vocab_size, cfg["width"], cfg["layers"], cfg["heads"], cfg["embed_dim"], cfg.get("context", 77))
-    E._load_into(clip, t, skip=("bpe_merges",))
+    E.load_into(clip, t, skip=("bpe_merges",))
     prompts = F.prompt_corpus() + ["", "  The TARGET has   SHORTER legs!!", "a chair's seat, 123", "a &amp; b",
                                    "shorter-legs", "legs_and_arms", "x" * 200, "unknown words like zebra"]
     toks = np.array([tok.tokenize(p) for p in prompts], np.int32)
@@ -147,7 +147,7 @@ def check_clip(tool, path, tmp):
 
 def check_seg(tool, path, category, tmp):
     t, kind, cfg = E.read(path)
-    net = E._load_into(M.PointNetSeg(int(cfg["k"])), t)
+    net = E.load_into(M.PointNetSeg(int(cfg["k"])), t)
     pts, lab, _ = F.sample_shape(F.rng_for(5, 0, 78), category, 2048, "none")
     p = M.segmenter_input(pts[F.fps(pts, 256, 0)]).astype(np.float32)
     with torch.no_grad():

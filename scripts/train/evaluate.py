@@ -79,7 +79,7 @@ def load_models(a):
             p = os.path.join(a.models, "pointnet-seg-%s.safetensors" % c)
             if os.path.exists(p):
                 t, kind, cfg = E.read(p)
-                segs[c] = E._load_into(M.PointNetSeg(int(cfg["k"])), t)
+                segs[c] = E.load_into(M.PointNetSeg(int(cfg["k"])), t)
         src = a.models
     else:
         cfg, merges, net, clip, st = E.load_run(a.run, a.weights)

@@ -112,7 +112,7 @@ def export_run(run, out, weights="ema", dtype="f16", categories=("chair", "table
     icfg = OrderedDict(width=cfg["width"], layers=cfg["layers"], heads=cfg["heads"], n_points=cfg["points"],
                        clip_dim=cfg["embed_dim"], trained_steps=st["step"], trained_minutes=round(st["seconds"] / 60, 1),
                        weights=weights, source="scripts/train (procedural furniture, issue 9)",
-                       categories=list(categories))
+                       categories=list(categories), train_config=cfg)
     for c in categories:
         p = os.path.join(out, "inpaint-e-%s.safetensors" % c)
         sizes[p] = write(p, "inpaint-e", OrderedDict(icfg, category=c), it, dtype)
@@ -145,7 +145,7 @@ def read(path):
     return t, meta.get("kind"), json.loads(meta.get("config", "{}"))
 
 
-def _load_into(module, tensors, skip=()):
+def load_into(module, tensors, skip=()):
     sd = module.state_dict()
     missing = [k for k in sd if k not in tensors]
     extra = [k for k in tensors if k not in sd and k not in skip]
@@ -160,18 +160,18 @@ def load_exported(models_dir, category="chair"):
     (InpaintE, ClipText, Tokenizer, PointNetSeg or None)."""
     t, kind, cfg = read(os.path.join(models_dir, "inpaint-e-%s.safetensors" % category))
     net = M.InpaintE(cfg["width"], cfg["layers"], cfg["heads"], cfg["n_points"], cfg["clip_dim"])
-    _load_into(net, t)
+    load_into(net, t)
     t, kind, ccfg = read(os.path.join(models_dir, "clip-vit-l14-text.safetensors"))
     merges = bytes(t["bpe_merges"]).decode("utf-8")
     tok = bpe.Tokenizer(merges)
     clip = M.ClipText(tok.vocab_size, ccfg["width"], ccfg["layers"], ccfg["heads"], ccfg["embed_dim"],
                       ccfg.get("context", 77))
-    _load_into(clip, t, skip=("bpe_merges",))
+    load_into(clip, t, skip=("bpe_merges",))
     seg = None
     sp = os.path.join(models_dir, "pointnet-seg-%s.safetensors" % category)
     if os.path.exists(sp):
         t, kind, scfg = read(sp)
-        seg = _load_into(M.PointNetSeg(int(scfg["k"])), t)
+        seg = load_into(M.PointNetSeg(int(scfg["k"])), t)
     return net, clip, tok, seg
 
 

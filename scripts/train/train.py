@@ -51,6 +51,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import bpe  # noqa: E402
+import export as E  # noqa: E402
 import furniture as F  # noqa: E402
 import model as M  # noqa: E402
 
@@ -345,7 +346,46 @@ class Ema:
 
 
 def lr_at(step, cfg):
-    return cfg["lr"] * min(1.0, (step + 1) / max(1, cfg["warmup"]))
+    start = cfg["init"]["step"] if cfg.get("init") else 0  # --init: a fresh optimiser warms up again
+    return cfg["lr"] * min(1.0, (step - start + 1) / max(1, cfg["warmup"]))
+
+
+# --init MODELS_DIR: a new run that starts from exported weight files (export.py) instead of
+# random weights, e.g. the bundled data/models/ of an earlier session whose run folder is gone.
+# The files define the networks, the BPE merges and the step count, and give the training options
+# their run used (export.py's train_config; a flag overrides one). The model and its EMA both
+# start from the exported (EMA, F16) weights, with a fresh optimiser, which warms up again.
+INIT_KEYS = {"width": "width", "layers": "layers", "heads": "heads", "points": "n_points", "embed_dim": "clip_dim"}
+INIT_TEXT_KEYS = {"text_width": "width", "text_layers": "layers", "text_heads": "heads"}
+
+
+def init_from_export(models_dir, cfg, a):
+    """(net, clip, merges, step, seconds) of --init MODELS_DIR; cfg gets the files' network sizes.
+    A flag that contradicts the files is refused."""
+    path = os.path.join(models_dir, "inpaint-e-chair.safetensors")
+    for p in (path, os.path.join(models_dir, "clip-vit-l14-text.safetensors")):
+        if not os.path.isfile(p):
+            raise SystemExit("--init %s: no %s (a folder written by export.py)" % (models_dir, os.path.basename(p)))
+    _, kind, icfg = E.read(path)
+    ct, ckind, ccfg = E.read(os.path.join(models_dir, "clip-vit-l14-text.safetensors"))
+    if kind != "inpaint-e" or ckind != "clip-text" or "trained_steps" not in icfg:
+        raise SystemExit("--init %s: not an export of scripts/train (kinds %s / %s, no trained_steps)"
+                         % (models_dir, kind, ckind))
+    for k, v in icfg.get("train_config", {}).items():  # the run's training options, unless a flag says
+        if k in cfg and getattr(a, k, None) is None:
+            cfg[k] = v
+    for keys, fc in ((INIT_KEYS, icfg), (INIT_TEXT_KEYS, ccfg)):
+        for k, fk in keys.items():
+            v = getattr(a, k, None)
+            if v is not None and v != fc[fk]:
+                raise SystemExit("--init %s: --%s %s contradicts the files' %s" % (models_dir, k.replace("_", "-"), v, fc[fk]))
+            cfg[k] = fc[fk]
+    if ccfg["embed_dim"] != cfg["embed_dim"]:
+        raise SystemExit("--init %s: text tower embed_dim %d, Inpaint-E clip_dim %d" % (models_dir, ccfg["embed_dim"], cfg["embed_dim"]))
+    net, clip, _, _ = E.load_exported(models_dir, "chair")
+    step = int(icfg["trained_steps"])
+    cfg["init"] = dict(models=os.path.abspath(models_dir), step=step)
+    return net, clip, bytes(ct["bpe_merges"]).decode("utf-8"), step, float(icfg["trained_minutes"]) * 60
 
 
 # ---------------------------------------------------------------------------------------------
@@ -375,10 +415,20 @@ def train_inpaint(a):
             v = getattr(a, k, None)
             if v is not None:
                 cfg[k] = v
-    merges = state["merges"] if state else bpe.learn_merges(F.prompt_corpus(), cfg["merges"])
+    init = None
+    if a.init:
+        if state:
+            raise SystemExit("--init %s: %s has a checkpoint, which --resume continues; --init starts a new run "
+                             "(another --out)" % (a.init, ck_path))
+        init = init_from_export(a.init, cfg, a)
+    merges = state["merges"] if state else init[2] if init else bpe.learn_merges(F.prompt_corpus(), cfg["merges"])
     tok = bpe.Tokenizer(merges)
     torch.manual_seed(cfg["seed"])
     net, clip = M.build_models(cfg, tok.vocab_size)
+    if init:
+        net.load_state_dict(init[0].state_dict())
+        clip.load_state_dict(init[1].state_dict())
+        print("starting from %s at step %d (%.1f min trained)" % (a.init, init[3], init[4] / 60))
     net.to(dev)
     clip.to(dev)
     params = list(net.parameters()) + list(clip.parameters())
@@ -386,7 +436,7 @@ def train_inpaint(a):
     aux = torch.nn.Linear(cfg["embed_dim"], len(AUX_CLASSES)).to(dev) if cfg["text_aux"] > 0 or (
         state and state.get("aux")) else None
     ema = Ema([net, clip], cfg["ema"]) if cfg["ema"] > 0 else None
-    step, seconds = 0, 0.0
+    step, seconds = (init[3], init[4]) if init else (0, 0.0)
     # The aux head is the optimizer's second parameter group. A checkpoint from
     # before the head existed has one group; the head's is added after loading it.
     saved_aux_group = bool(state) and len(state["optimizer"]["param_groups"]) == 2
@@ -566,11 +616,27 @@ def train_seg(a):
     net = M.PointNetSeg(k).to(dev)
     opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"], betas=(0.9, 0.999))
     step, seconds = 0, 0.0
+    if state and a.init:
+        raise SystemExit("--init %s: %s has a checkpoint, which --resume continues; --init starts a new run "
+                         "(another --out)" % (a.init, ck_path))
     if state:
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         step, seconds = state["step"], state["seconds"]
         print("resuming %s at step %d" % (ck_path, step))
+    elif a.init:  # a new run from an exported segmenter (see init_from_export); fresh optimiser
+        sp = os.path.join(a.init, "pointnet-seg-%s.safetensors" % cat)
+        if not os.path.isfile(sp):
+            raise SystemExit("--init %s: no %s (a folder written by export.py)" % (a.init, os.path.basename(sp)))
+        t, kind, scfg = E.read(sp)
+        if kind != "pointnet-seg" or scfg.get("parts") != F.PARTS[cat] or "trained_steps" not in scfg:
+            raise SystemExit("--init %s: %s is not a %s segmenter of scripts/train (kind %s, parts %s)"
+                             % (a.init, os.path.basename(sp), cat, kind, scfg.get("parts")))
+        E.load_into(net, t)
+        net.train()
+        step = int(scfg["trained_steps"])
+        cfg["init"] = dict(models=os.path.abspath(a.init), step=step)
+        print("starting from %s at step %d" % (sp, step))
     log = open(os.path.join(a.out, "seg-%s-log.jsonl" % cat), "a")
     stop = StopRequest(a)
     t_start = t_ckpt = time.time()
@@ -624,6 +690,8 @@ def main(argv=None):
     ap.add_argument("--minutes", type=float, default=0, help="stop after this many minutes (this session)")
     ap.add_argument("--steps", type=int, default=0, help="stop at this total step count")
     ap.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+    ap.add_argument("--init", metavar="MODELS_DIR",
+                    help="a new run starting from exported weight files (export.py; e.g. data/models)")
     ap.add_argument("--ckpt-minutes", type=float, default=5.0)
     ap.add_argument("--log-every", type=int, default=10)
     ap.add_argument("--device", default="cpu")

@@ -86,12 +86,12 @@ double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-fs::path require_model(const fs::path& dir, const std::string& name) {
+fs::path require_model(const fs::path& dir, const std::string& name, const std::string& or_else = "") {
   fs::path p = dir / name;
   if (!fs::exists(p))
     throw InputError(p.string(), "model file not found (convert the released checkpoints with scripts/get-models.sh, "
                                  "or generate tiny test models with tools/make-tiny-weights --out " +
-                                     dir.string() + ")");
+                                     dir.string() + or_else + ")");
   return p;
 }
 
@@ -197,7 +197,8 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
   fs::path base_path = require_model(mdir, "inpaint-e-" + cat.name + ".safetensors");
   fs::path clip_path = require_model(mdir, "clip-vit-l14-text.safetensors");
   fs::path up_path;
-  if (opt.edit.upsample) up_path = require_model(mdir, "upsampler.safetensors");
+  // The bundled demo model (scripts/train) has no upsampler: it runs with --no-upsample.
+  if (opt.edit.upsample) up_path = require_model(mdir, "upsampler.safetensors", "; or pass --no-upsample");
   model::InpaintE base = model::InpaintE::load(base_path, lo);
   std::optional<model::Upsampler> up;
   if (opt.edit.upsample) {

@@ -219,6 +219,17 @@ TEST(EditCli, BadInputGivesClearErrorsAndExitTwo) {
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("inpaint-e-chair.safetensors"), std::string::npos) << out;
   EXPECT_NE(out.find("get-models"), std::string::npos) << out;
+  // A folder without an upsampler (the bundled demo model's) says how to run without one.
+  fs::create_directories(dir / "noup");
+  for (const auto& e : fs::directory_iterator(tiny_models()))
+    if (e.path().filename() != "upsampler.safetensors") fs::copy_file(e.path(), dir / "noup" / e.path().filename());
+  rc = run_command(bin() + " edit --quiet --in " + (dir / "chair.ply").string() +
+                       " --category chair --part leg --labels " + (dir / "labels.txt").string() +
+                       " --prompt legs --models " + (dir / "noup").string() + " --out " + (dir / "out").string(),
+                   &out);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("upsampler.safetensors"), std::string::npos) << out;
+  EXPECT_NE(out.find("or pass --no-upsample"), std::string::npos) << out;
   // No category and a path that names none.
   rc = run_command(bin() + " edit --quiet --in " + (dir / "chair.ply").string() + " --prompt legs --models " +
                        tiny_models().string(), &out);

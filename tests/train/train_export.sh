@@ -177,6 +177,48 @@ for c in chair table lamp; do
   "$py" scripts/train/train.py seg --category "$c" --out "$tmp/run" --steps 2
 done
 "$py" scripts/train/export.py --run "$tmp/run" --out "$tmp/models"
+# --init: a new run from the exported files (what a later session has when only the bundled
+# models survive). It takes the run's training options from them; with no steps to take, its
+# export holds exactly the files' tensors; its first step continues the step count with the
+# learning rate warming up again.
+s0=$("$py" -c "import sys, torch; print(torch.load(sys.argv[1])['step'])" "$tmp/run/ckpt.pt")
+"$py" scripts/train/train.py inpaint --out "$tmp/init" --init "$tmp/models" --steps "$s0"
+for c in chair table lamp; do
+  "$py" scripts/train/train.py seg --category "$c" --out "$tmp/init" --init "$tmp/models" --steps 2
+done
+"$py" scripts/train/export.py --run "$tmp/init" --out "$tmp/models-init"
+"$py" scripts/train/train.py inpaint --out "$tmp/init" --resume --steps $((s0 + 2)) --log-every 1
+"$py" - "$tmp/models" "$tmp/models-init" "$tmp/init/log.jsonl" "$s0" <<'PY'
+import json, os, sys
+sys.path.insert(0, "scripts/train")
+import numpy as np, export as E, train as T
+a, b, log, s0 = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+for f in sorted(os.listdir(a)):
+    ta, ka, ca = E.read(os.path.join(a, f))
+    tb, kb, cb = E.read(os.path.join(b, f))
+    assert ka == kb and list(ta) == list(tb), f
+    for k in ta:
+        assert ta[k].dtype == tb[k].dtype and np.array_equal(ta[k], tb[k]), (f, k)
+    assert ca.get("trained_steps") == cb.get("trained_steps"), (f, ca.get("trained_steps"), cb.get("trained_steps"))
+cfg = json.load(open(os.path.join(os.path.dirname(log), "config.json")))
+assert cfg["init"]["step"] == s0 and cfg["text_aux"] == 0.1 and cfg["compute"] == "bf16", cfg  # the run's options
+recs = [json.loads(l) for l in open(log)]
+assert [r["step"] for r in recs] == [s0 + 1, s0 + 2], recs
+lr = T.default_config()["lr"]
+assert abs(recs[0]["lr"] - lr / 200) < 1e-12 and abs(recs[1]["lr"] - 2 * lr / 200) < 1e-12, recs
+print("--init: %d files carried over exactly; steps %d, %d at lr %.2e, %.2e" % (len(os.listdir(a)), s0 + 1, s0 + 2,
+                                                                          recs[0]["lr"], recs[1]["lr"]))
+PY
+# --init is refused where it cannot apply, by name.
+expect_refusal() {  # expect_refusal MESSAGE ARGS...
+  local msg=$1; shift
+  if "$py" scripts/train/train.py "$@" >"$tmp/bad.log" 2>&1; then echo "train.py accepted $*"; exit 1; fi
+  grep -q -- "$msg" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+}
+expect_refusal "has a checkpoint, which --resume continues" inpaint --out "$tmp/init" --resume --init "$tmp/models" --steps 99
+expect_refusal "has a checkpoint, which --resume continues" seg --category lamp --out "$tmp/init" --resume --init "$tmp/models" --steps 99
+expect_refusal "--width 64 contradicts the files' 128" inpaint --out "$tmp/init2" --init "$tmp/models" --width 64 --steps 99
+expect_refusal "no inpaint-e-chair.safetensors (a folder written by export.py)" inpaint --out "$tmp/init2" --init "$tmp/eval-none" --steps 99
 "$py" scripts/train/check_cpp.py --models "$tmp/models" --bpc-forward "$bpc_forward" --randomized \
   --blendedpc "$blendedpc" --edit-steps 8
 # The acceptance evaluation runs end to end on the exported files (a smoke run:
