@@ -8,6 +8,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/weights/safetensors.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::diffusion;
@@ -189,10 +190,8 @@ TEST(NoiseRecord, LoadWithoutADrawListNamesTheFile) {
   float v[6] = {0};
   w.add_f32("noise.copy.base.x_T", {1, 6, 1}, v);
   w.write(tmp / "bare.safetensors");
-  try {
-    NoiseRecord::load(tmp / "bare.safetensors");
-    FAIL() << "expected InputError";
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("bare.safetensors"), std::string::npos) << e.what();
+  {
+    const std::string msg = bpc::testing::error_message([&] { NoiseRecord::load(tmp / "bare.safetensors"); });
+    EXPECT_NE(msg.find("bare.safetensors"), std::string::npos) << msg;
   }
 }

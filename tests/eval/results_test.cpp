@@ -6,6 +6,7 @@
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/eval/report.hpp"
 #include "blendedpc/eval/results.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
@@ -100,11 +101,9 @@ TEST(MergeResults, ConflictingDuplicatesAreAnInputErrorNamingTheRow) {
   bpc::testing::ScratchDir d("eval-conflict");
   { ResultsLog(d / "s0").append(row("r0", 0, "chair", true, 1.0)); }
   { ResultsLog(d / "s1").append(row("r0", 0, "chair", true, 1.5)); }
-  try {
-    merge_results({d / "s0", d / "s1"});
-    FAIL() << "expected InputError";
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("r0"), std::string::npos) << e.what();
+  {
+    const std::string msg = bpc::testing::error_message([&] { merge_results({d / "s0", d / "s1"}); });
+    EXPECT_NE(msg.find("r0"), std::string::npos) << msg;
   }
 }
 

@@ -6,6 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/eval/shapetalk.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
@@ -64,12 +65,10 @@ TEST(ShapeTalkCsv, NestedQuotesInListFieldsDoNotShiftColumns) {
 TEST(ShapeTalkCsv, MissingRequiredColumnIsAnInputErrorNamingIt) {
   bpc::testing::ScratchDir d("eval-csv");
   std::ofstream(d / "x.csv") << "source_uid,utterance_spelled\nchair/ShapeNet/a,shorter legs\n";
-  try {
-    read_shapetalk_csv(d / "x.csv");
-    FAIL() << "expected InputError";
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("source_object_class"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("x.csv"), std::string::npos) << e.what();
+  {
+    const std::string msg = bpc::testing::error_message([&] { read_shapetalk_csv(d / "x.csv"); });
+    EXPECT_NE(msg.find("source_object_class"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("x.csv"), std::string::npos) << msg;
   }
 }
 

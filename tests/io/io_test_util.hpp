@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "blendedpc/core/error.hpp"
+#include "testing/errors.hpp"
 
 namespace bpc::io::test {
 
@@ -40,13 +41,9 @@ void append_be(std::string& s, T v) {
 
 // The message of the bpc::InputError that f raises ("" and a test failure if none).
 inline std::string input_error(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const bpc::InputError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected a bpc::InputError";
-  return "";
+  std::string msg = bpc::testing::error_message(f);
+  if (msg.empty()) ADD_FAILURE() << "expected a bpc::InputError";
+  return msg;
 }
 
 }  // namespace bpc::io::test

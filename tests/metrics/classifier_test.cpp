@@ -13,6 +13,7 @@
 #include "blendedpc/metrics/sampling.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
 #include "blendedpc/segment/pointnet.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 namespace {
@@ -81,11 +82,9 @@ TEST_F(TinyClassifier, LoaderRejectsWrongKindMissingTensorAndBadShape) {
   seg_like.add_f32("x", {1}, &one);
   seg_like.set_model("pointnet-seg", nlohmann::json::object());
   seg_like.write(*dir / "wrong.safetensors");
-  try {
-    ShapeClassifier::load(*dir / "wrong.safetensors");
-    FAIL();
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("pointnet-cls"), std::string::npos) << e.what();
+  {
+    const std::string msg = bpc::testing::error_message([&] { ShapeClassifier::load(*dir / "wrong.safetensors"); });
+    EXPECT_NE(msg.find("pointnet-cls"), std::string::npos) << msg;
   }
   EXPECT_THROW(ShapeClassifier::load(*dir / "wrong.safetensors", {.require_kind = false}), bpc::InputError);
   // a class list that disagrees with decoder.7

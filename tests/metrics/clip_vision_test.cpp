@@ -6,6 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/metrics/clip_vision.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc;
@@ -116,11 +117,10 @@ TEST(ClipVision, RejectsBadTensorsNamingThem) {
         w2.add_f32(n, t.shape, t.data);
       }
     }
-    try {
-      metrics::ClipVisionEncoder enc(write_and_open(w2, dir, "pe.safetensors"));
-      FAIL() << "expected InputError";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("positional_embedding"), std::string::npos) << e.what();
+    {
+      const std::string msg =
+          bpc::testing::error_message([&] { metrics::ClipVisionEncoder enc(write_and_open(w2, dir, "pe.safetensors")); });
+      EXPECT_NE(msg.find("positional_embedding"), std::string::npos) << msg;
     }
   }
   // not a vision tower at all
@@ -128,11 +128,10 @@ TEST(ClipVision, RejectsBadTensorsNamingThem) {
     weights::SafeTensorsWriter w;
     std::vector<float> x(4, 0.f);
     w.add_f32("token_embedding.weight", {2, 2}, x.data());
-    try {
-      metrics::ClipVisionEncoder enc(write_and_open(w, dir, "text.safetensors"));
-      FAIL() << "expected InputError";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("conv1.weight"), std::string::npos) << e.what();
+    {
+      const std::string msg =
+          bpc::testing::error_message([&] { metrics::ClipVisionEncoder enc(write_and_open(w, dir, "text.safetensors")); });
+      EXPECT_NE(msg.find("conv1.weight"), std::string::npos) << msg;
     }
   }
   // heads that do not divide the width

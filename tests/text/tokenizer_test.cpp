@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "blendedpc/core/error.hpp"
+#include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using bpc::text::Tokenizer;
@@ -139,11 +140,10 @@ TEST(Tokenizer, MergesTextHeaderCapAndErrors) {
   Tokenizer none = Tokenizer::from_merges_text("");
   EXPECT_EQ(none.vocab_size(), 514);
   EXPECT_EQ(none.encode("ab"), (std::vector<int>{id_of('a'), id_end('b')}));
-  try {
-    Tokenizer::from_merges_text("h e\nl l x\n", -1, "merges.txt");
-    FAIL() << "expected InputError";
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("merges.txt: line 2"), std::string::npos) << e.what();
+  {
+    const std::string msg =
+        bpc::testing::error_message([&] { Tokenizer::from_merges_text("h e\nl l x\n", -1, "merges.txt"); });
+    EXPECT_NE(msg.find("merges.txt: line 2"), std::string::npos) << msg;
   }
   EXPECT_THROW(Tokenizer::from_merges_gz("/nonexistent/bpe.txt.gz"), bpc::InputError);
 }

@@ -94,33 +94,25 @@ TEST(SafeTensors, ShapeAndNameErrorsNameTheTensor) {
   w.add_f32("extra", {1}, a.data());
   w.write(dir / "x.safetensors");
   auto f = SafeTensorsFile::open(dir / "x.safetensors");
-  try {
-    f->floats("layer.weight", {3, 2});
-    FAIL();
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("layer.weight"), std::string::npos);
-    EXPECT_NE(std::string(e.what()).find("[2,3]"), std::string::npos);
-    EXPECT_NE(std::string(e.what()).find("x.safetensors"), std::string::npos);
+  {
+    const std::string msg = bpc::testing::error_message([&] { f->floats("layer.weight", {3, 2}); });
+    EXPECT_NE(msg.find("layer.weight"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("[2,3]"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("x.safetensors"), std::string::npos) << msg;
   }
-  try {
-    f->floats("missing.bias");
-    FAIL();
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("missing.bias"), std::string::npos);
+  {
+    const std::string msg = bpc::testing::error_message([&] { f->floats("missing.bias"); });
+    EXPECT_NE(msg.find("missing.bias"), std::string::npos) << msg;
   }
   f->floats("layer.weight");
-  try {
-    f->require_all_used();
-    FAIL();
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("extra"), std::string::npos);
+  {
+    const std::string msg = bpc::testing::error_message([&] { f->require_all_used(); });
+    EXPECT_NE(msg.find("extra"), std::string::npos) << msg;
   }
   EXPECT_NO_THROW(f->require_all_used({"ext"}));
-  try {
-    f->ints("layer.weight");
-    FAIL();
-  } catch (const bpc::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("integer"), std::string::npos);
+  {
+    const std::string msg = bpc::testing::error_message([&] { f->ints("layer.weight"); });
+    EXPECT_NE(msg.find("integer"), std::string::npos) << msg;
   }
 }
 
