@@ -395,7 +395,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True)
     ap.add_argument("--engine", choices=["py", "cpp", "both"], default="py",
                     help="who runs the edits: PyTorch, the C++ engine on --models (fast), or both")
-    ap.add_argument("--shapes", type=int, default=10)
+    ap.add_argument("--shapes", type=int, default=10, help="held-out shapes per edit direction (0: no edits, segmentation only)")
     ap.add_argument("--seg-shapes", type=int, default=30, help="held-out shapes per category for segmentation (0: skip)")
     ap.add_argument("--steps", type=int, default=M.STEPS)
     ap.add_argument("--t-r", type=int, default=20)
@@ -418,7 +418,9 @@ def main(argv=None):
     net, clip, tok, segs, src = load_models(a)
     N = net.n_points
     t0 = time.time()
-    cases = build_cases(a, N)
+    cases = build_cases(a, N) if a.shapes > 0 else []  # --shapes 0: segmentation (and text) only
+    if not cases:
+        engines = []
     timing = {}
     if "py" in engines:
         timing = run_pytorch(a, net, clip, tok, cases)
@@ -453,7 +455,7 @@ def main(argv=None):
                   % (c, r["accuracy"], r["worst_shape"], r["shapes"],
                      "" if r["cpp_label_agreement"] is None else "  C++ label agreement %.4f" % r["cpp_label_agreement"],
                      "PASS" if r["accuracy"] >= 0.9 else "fail"))
-    pngs = render(a, cases, os.path.join(a.out, "renders"), engines[0]) if a.render and a.blendedpc else []
+    pngs = render(a, cases, os.path.join(a.out, "renders"), engines[0]) if a.render and a.blendedpc and cases else []
     print("\ntiming: %s; total %.1f s" % (", ".join("%s %.1f s" % kv for kv in timing.items() if kv[1] is not None),
                                           time.time() - t0))
     if pngs:

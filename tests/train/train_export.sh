@@ -233,6 +233,11 @@ assert len(rows) == 4 and all(r["n"] == 2 for r in rows), rows
 assert len(j["cases"]) == 8 and len(j["renders"]) == 4, (len(j["cases"]), j["renders"])
 assert set(j["segmentation"]) == {"chair", "table", "lamp"}, j["segmentation"]
 PY
+# --shapes 0: segmentation only, no edit cases.
+"$py" scripts/train/evaluate.py --models "$tmp/models" --out "$tmp/eval0" --engine cpp --blendedpc "$blendedpc" \
+  --shapes 0 --seg-shapes 1
+"$py" -c "import json, sys; j = json.load(open(sys.argv[1])); assert not j['cases'] and not j['summary'] \
+  and set(j['segmentation']) == {'chair', 'table', 'lamp'}, j" "$tmp/eval0/eval.json"
 # The acceptance table on hand-made rows: attribute "a" passes both ways (one shape of each
 # direction overshoots: counted in "over", not a failure); "b" has 8/10 at >= 50 % one way and
 # its kept region 1e-5 worse than the COPY's the other, so it fails both.
