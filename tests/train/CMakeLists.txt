@@ -9,3 +9,10 @@ add_test(NAME train.TrainedFilesRunTheSameInTheEngine
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(train.TrainedFilesRunTheSameInTheEngine PROPERTIES LABELS "convert" TIMEOUT 600
                      SKIP_RETURN_CODE 77)
+# The bundled default models (data/models/): present, under 4 MiB, the same in the
+# engine as in PyTorch, and found by default by the demo's edit of a real chair.
+add_test(NAME train.BundledModelsRunTheSameInTheEngine
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bundled.sh $<TARGET_FILE:bpc-forward> $<TARGET_FILE:blendedpc>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.BundledModelsRunTheSameInTheEngine PROPERTIES LABELS "convert" TIMEOUT 600
+                     SKIP_RETURN_CODE 77)

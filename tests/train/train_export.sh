@@ -10,14 +10,12 @@
 set -euo pipefail
 bpc_forward=$1
 blendedpc=$2
-py=/usr/bin/python3
-if ! "$py" -c "import torch, numpy" 2>/dev/null; then
-  echo "skipped: $py lacks torch or numpy (Debian python3-torch, python3-numpy)"
-  exit 77
-fi
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-export OMP_NUM_THREADS=1
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+expect_refusal() {  # expect_refusal MESSAGE ARGS...: train.py ARGS fails, saying MESSAGE
+  local msg=$1; shift
+  if "$py" scripts/train/train.py "$@" >"$tmp/bad.log" 2>&1; then echo "train.py accepted $*"; exit 1; fi
+  grep -qF -- "$msg" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+}
 "$py" scripts/train/furniture.py check
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --steps 2 --text-aux 0.1 --log-every 1
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 3 --log-every 1 --compute bf16 \
@@ -29,11 +27,7 @@ assert ch["compute"]["new"] == "bf16" and ch["small_t"]["new"] == 0.25 and ch["a
 assert ch["kept_final"]["new"] == 0.5 and ch["kept_final_n"]["new"] == 2, ch
 PY
 # An unknown attribute is refused by name, before any step.
-if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --attributes all,seat \
-     >"$tmp/bad.log" 2>&1; then
-  echo "train.py accepted --attributes all,seat"; exit 1
-fi
-grep -q "unknown attribute 'seat'" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+expect_refusal "unknown attribute 'seat'" inpaint --out "$tmp/run" --resume --steps 9 --attributes all,seat
 # --small-t: that share of every batch's t below --small-t-max, all t distinct (A.8), and
 # the batches with it off are the stream's as before; a range too small for it is refused.
 "$py" - <<'PY'
@@ -49,11 +43,7 @@ for step in range(200):
     t = T.small_timesteps(base, T.F.rng_for(0, step, 99), dict(cfg, small_t=0.25, small_t_max=8))
     assert len(set(t.tolist())) == 16 and (t[:4] < 8).all() and (t[4:] >= 8).all(), t
 PY
-if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --small-t 0.5 --small-t-max 4 \
-     >"$tmp/bad.log" 2>&1; then
-  echo "train.py accepted --small-t 0.5 --small-t-max 4 at batch 16"; exit 1
-fi
-grep -q -- "--small-t-max: between 8 and" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+expect_refusal "--small-t-max: between 8 and" inpaint --out "$tmp/run" --resume --steps 9 --small-t 0.5 --small-t-max 4
 # --kept-final: its side batch is drawn after everything else (off, and on COPY steps, the
 # batches are the stream's as before); the term is the CFG-3 x0 error on the kept points only,
 # in units of sigma(t=0): checked against networks whose predictions are known.
@@ -155,16 +145,8 @@ L2.backward()
 assert float(h2.b.grad.abs()) > 0, "truth: both branches learn"
 print("kept_final: batches and loss as specified")
 PY
-if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --kept-final -1 \
-     >"$tmp/bad.log" 2>&1; then
-  echo "train.py accepted --kept-final -1"; exit 1
-fi
-grep -q -- "--kept-final: a weight >= 0" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
-if "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 9 --kept-final-target guess \
-     >"$tmp/bad.log" 2>&1; then
-  echo "train.py accepted --kept-final-target guess"; exit 1
-fi
-grep -q -- "--kept-final-target: one of truth, uncond, not 'guess'" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
+expect_refusal "--kept-final: a weight >= 0" inpaint --out "$tmp/run" --resume --steps 9 --kept-final -1
+expect_refusal "--kept-final-target: one of truth, uncond, not 'guess'" inpaint --out "$tmp/run" --resume --steps 9 --kept-final-target guess
 # SIGTERM ends a run after its current step, with a final checkpoint.
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
 pid=$!
@@ -210,11 +192,6 @@ print("--init: %d files carried over exactly; steps %d, %d at lr %.2e, %.2e" % (
                                                                           recs[0]["lr"], recs[1]["lr"]))
 PY
 # --init is refused where it cannot apply, by name.
-expect_refusal() {  # expect_refusal MESSAGE ARGS...
-  local msg=$1; shift
-  if "$py" scripts/train/train.py "$@" >"$tmp/bad.log" 2>&1; then echo "train.py accepted $*"; exit 1; fi
-  grep -q -- "$msg" "$tmp/bad.log" || { cat "$tmp/bad.log"; exit 1; }
-}
 expect_refusal "has a checkpoint, which --resume continues" inpaint --out "$tmp/init" --resume --init "$tmp/models" --steps 99
 expect_refusal "has a checkpoint, which --resume continues" seg --category lamp --out "$tmp/init" --resume --init "$tmp/models" --steps 99
 expect_refusal "--width 64 contradicts the files' 128" inpaint --out "$tmp/init2" --init "$tmp/models" --width 64 --steps 99
