@@ -5,23 +5,30 @@
 # The example shape is a real CC0 chair from Debian's sweethome3d-furniture
 # package (BlendSwap-CC-0 library, "Chair" by Ingoenius, CC0-1.0).
 #
-# IMPORTANT: the bundled default models are tiny generated test models with
-# random weights (tools/make-tiny-weights). Their edits are NOT meaningful; they
-# show that the whole pipeline runs. For real edits convert the released
-# checkpoints (README: "Getting the real models") and pass --models DIR.
+# The bundled default models (data/models/) are a small model this project
+# trained on procedural furniture (scripts/train/, issue 9): Inpaint-E at width
+# 128, 256 points, with its own text tower and part segmenters, and no upsampler.
+# What it can and cannot do is in data/models/README.md. For the published
+# models, convert the released checkpoints (README: "Getting the real models")
+# and pass --models DIR or set BLENDEDPC_MODELS.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
 scripts/setup.sh
 build="${BUILD_DIR:-build}"
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build "$build" -j "$(nproc)" --target blendedpc make-tiny-weights
+cmake --build "$build" -j "$(nproc)" --target blendedpc
 bin="$build/tools/blendedpc/blendedpc"
 
 models="${BLENDEDPC_MODELS:-$here/data/models}"
 if [ ! -f "$models/inpaint-e-chair.safetensors" ]; then
-  echo "demo: generating the tiny default models into $models"
-  "$build/tools/make-tiny-weights/make-tiny-weights" --out "$models"
+  echo "demo: no inpaint-e-chair.safetensors in $models (the bundled models are tracked in git under" \
+       "data/models/; restore them with 'git checkout -- data/models', or set BLENDEDPC_MODELS)" >&2
+  exit 1
+fi
+upsample=()
+if [ ! -f "$models/upsampler.safetensors" ]; then
+  upsample=(--no-upsample)  # the bundled demo model has none: the output is its base points
 fi
 
 # A real chair mesh: Debian's sweethome3d-furniture (CC0 BlendSwap library).
@@ -40,10 +47,10 @@ if [ ! -f "$chair" ]; then
 fi
 
 out="$here/blendedpc-out/demo-chair-shorter-legs"
-echo "demo: editing $chair with \"shorter legs\" (tiny random models: the edit is not meaningful)"
+echo "demo: editing $chair with \"shorter legs\" (models: $models)"
 # --render: input/copy/masked/output PNGs and before_after.png (input | output), one scale for all
-"$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" --render "$@"
+"$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" --render \
+  "${upsample[@]}" "$@"
 echo
 echo "demo: outputs in $out (before_after.png: input left, edit right)"
 ls -1 "$out"
-echo "demo: note: these came from tiny random test models; see README 'Getting the real models' for real edits."
