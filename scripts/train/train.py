@@ -359,8 +359,14 @@ INIT_KEYS = {"width": "width", "layers": "layers", "heads": "heads", "points": "
 INIT_TEXT_KEYS = {"text_width": "width", "text_layers": "layers", "text_heads": "heads"}
 
 
+def refuse_init_over(state, a, ck_path):
+    if state:
+        raise SystemExit("--init %s: %s has a checkpoint, which --resume continues; --init starts a new run "
+                         "(another --out)" % (a.init, ck_path))
+
+
 def init_from_export(models_dir, cfg, a):
-    """(net, clip, merges, step, seconds) of --init MODELS_DIR; cfg gets the files' network sizes.
+    """dict(net, clip, merges, step, seconds) of --init MODELS_DIR; cfg gets the files' network sizes.
     A flag that contradicts the files is refused."""
     path = os.path.join(models_dir, "inpaint-e-chair.safetensors")
     for p in (path, os.path.join(models_dir, "clip-vit-l14-text.safetensors")):
@@ -385,7 +391,8 @@ def init_from_export(models_dir, cfg, a):
     net, clip, _, _ = E.load_exported(models_dir, "chair")
     step = int(icfg["trained_steps"])
     cfg["init"] = dict(models=os.path.abspath(models_dir), step=step)
-    return net, clip, bytes(ct["bpe_merges"]).decode("utf-8"), step, float(icfg["trained_minutes"]) * 60
+    return dict(net=net, clip=clip, merges=bytes(ct["bpe_merges"]).decode("utf-8"), step=step,
+                seconds=float(icfg["trained_minutes"]) * 60)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -417,18 +424,16 @@ def train_inpaint(a):
                 cfg[k] = v
     init = None
     if a.init:
-        if state:
-            raise SystemExit("--init %s: %s has a checkpoint, which --resume continues; --init starts a new run "
-                             "(another --out)" % (a.init, ck_path))
+        refuse_init_over(state, a, ck_path)
         init = init_from_export(a.init, cfg, a)
-    merges = state["merges"] if state else init[2] if init else bpe.learn_merges(F.prompt_corpus(), cfg["merges"])
+    merges = state["merges"] if state else init["merges"] if init else bpe.learn_merges(F.prompt_corpus(), cfg["merges"])
     tok = bpe.Tokenizer(merges)
     torch.manual_seed(cfg["seed"])
     net, clip = M.build_models(cfg, tok.vocab_size)
     if init:
-        net.load_state_dict(init[0].state_dict())
-        clip.load_state_dict(init[1].state_dict())
-        print("starting from %s at step %d (%.1f min trained)" % (a.init, init[3], init[4] / 60))
+        net.load_state_dict(init["net"].state_dict())
+        clip.load_state_dict(init["clip"].state_dict())
+        print("starting from %s at step %d (%.1f min trained)" % (a.init, init["step"], init["seconds"] / 60))
     net.to(dev)
     clip.to(dev)
     params = list(net.parameters()) + list(clip.parameters())
@@ -436,7 +441,7 @@ def train_inpaint(a):
     aux = torch.nn.Linear(cfg["embed_dim"], len(AUX_CLASSES)).to(dev) if cfg["text_aux"] > 0 or (
         state and state.get("aux")) else None
     ema = Ema([net, clip], cfg["ema"]) if cfg["ema"] > 0 else None
-    step, seconds = (init[3], init[4]) if init else (0, 0.0)
+    step, seconds = (init["step"], init["seconds"]) if init else (0, 0.0)
     # The aux head is the optimizer's second parameter group. A checkpoint from
     # before the head existed has one group; the head's is added after loading it.
     saved_aux_group = bool(state) and len(state["optimizer"]["param_groups"]) == 2
@@ -616,9 +621,8 @@ def train_seg(a):
     net = M.PointNetSeg(k).to(dev)
     opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"], betas=(0.9, 0.999))
     step, seconds = 0, 0.0
-    if state and a.init:
-        raise SystemExit("--init %s: %s has a checkpoint, which --resume continues; --init starts a new run "
-                         "(another --out)" % (a.init, ck_path))
+    if a.init:
+        refuse_init_over(state, a, ck_path)
     if state:
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
