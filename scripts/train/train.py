@@ -321,6 +321,25 @@ class StopRequest:
         print("signal %d: stopping after this step" % signum, flush=True)
 
 
+class RunClock:
+    """A run's training time across sessions: the seconds trained before this process plus this
+    process's; due() is true once every --ckpt-minutes (the periodic checkpoint)."""
+
+    def __init__(self, seconds, ckpt_minutes):
+        self.before, self.t0 = seconds, time.time()
+        self.every, self.t_ckpt = ckpt_minutes * 60, self.t0
+
+    def seconds(self):
+        return self.before + time.time() - self.t0
+
+    def due(self):
+        now = time.time()
+        if now - self.t_ckpt < self.every:
+            return False
+        self.t_ckpt = now
+        return True
+
+
 def save_atomic(obj, path):
     tmp = path + ".tmp-%d" % os.getpid()
     torch.save(obj, tmp)
@@ -492,7 +511,7 @@ def train_inpaint(a):
           % (format(n_params, ","), format(n_text, ","), tok.vocab_size, dev, torch.get_num_threads()))
 
     def checkpoint():
-        save_atomic(dict(config=cfg, merges=merges, step=step, seconds=seconds, model=net.state_dict(),
+        save_atomic(dict(config=cfg, merges=merges, step=step, seconds=clock.seconds(), model=net.state_dict(),
                          text=clip.state_dict(), optimizer=opt.state_dict(),
                          aux=aux.state_dict() if aux is not None else None,
                          ema=[{k: v.cpu() for k, v in sh.items()} for sh in ema.shadow] if ema else None),
@@ -502,8 +521,7 @@ def train_inpaint(a):
     batches = Batches(cfg, merges, source, tok, a.workers)
     log = open(os.path.join(out, "log.jsonl"), "a")
     stop = StopRequest(a)
-    t_start = time.time()
-    t_ckpt = t_start
+    clock = RunClock(seconds, a.ckpt_minutes)
     acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, kf=0.0, n=0, copy=0, data=0.0, t0=time.time())
     for m in (net, clip, net_c, clip_c):
         m.train()
@@ -566,7 +584,7 @@ def train_inpaint(a):
             rec = dict(step=step, loss=acc["loss"] / n, mse=acc["mse"] / n, vb=acc["vb"] / n, text_aux=acc["aux"] / n,
                        kept_final=acc["kf"] / max(1, n - acc["copy"]),
                        copy_steps=acc["copy"], lr=lr_at(step - 1, cfg), sec_per_step=(now - acc["t0"]) / n,
-                       data_sec_per_step=acc["data"] / n, minutes=(seconds + now - t_start) / 60)
+                       data_sec_per_step=acc["data"] / n, minutes=clock.seconds() / 60)
             log.write(json.dumps(rec) + "\n")
             log.flush()
             print("step %6d  loss %.4f  mse %.4f  vb %.4f  text-aux %.3f  kept-final %.3f  %.3f s/step (data %.3f)"
@@ -574,13 +592,8 @@ def train_inpaint(a):
                   % (step, rec["loss"], rec["mse"], rec["vb"], rec["text_aux"], rec["kept_final"], rec["sec_per_step"],
                      rec["data_sec_per_step"], rec["minutes"]), flush=True)
             acc = dict(loss=0.0, mse=0.0, vb=0.0, aux=0.0, kf=0.0, n=0, copy=0, data=0.0, t0=now)
-        if time.time() - t_ckpt >= a.ckpt_minutes * 60:
-            seconds += time.time() - t_start
-            t_start = time.time()
+        if clock.due():
             checkpoint()
-            t_ckpt = time.time()
-    seconds += time.time() - t_start
-    t_start = time.time()
     checkpoint()
     batches.close()
     log.close()
@@ -643,10 +656,10 @@ def train_seg(a):
         print("starting from %s at step %d" % (sp, step))
     log = open(os.path.join(a.out, "seg-%s-log.jsonl" % cat), "a")
     stop = StopRequest(a)
-    t_start = t_ckpt = time.time()
+    clock = RunClock(seconds, a.ckpt_minutes)
 
     def checkpoint():
-        save_atomic(dict(config=cfg, step=step, seconds=seconds, model=net.state_dict(),
+        save_atomic(dict(config=cfg, step=step, seconds=clock.seconds(), model=net.state_dict(),
                          optimizer=opt.state_dict(), parts=F.PARTS[cat]), ck_path)
         print("checkpoint %s at step %d" % (ck_path, step), flush=True)
 
@@ -669,18 +682,14 @@ def train_seg(a):
         if step % a.log_every == 0 or step == 1:
             now = time.time()
             rec = dict(step=step, loss=acc_l / acc_n, acc=acc_a / acc_n, sec_per_step=(now - t0) / acc_n,
-                       minutes=(seconds + now - t_start) / 60)
+                       minutes=clock.seconds() / 60)
             log.write(json.dumps(rec) + "\n")
             log.flush()
             print("%s step %5d  nll %.4f  acc %.3f  %.3f s/step" % (cat, step, rec["loss"], rec["acc"],
                                                                    rec["sec_per_step"]), flush=True)
             acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, now
-        if time.time() - t_ckpt >= a.ckpt_minutes * 60:
-            seconds += time.time() - t_start
-            t_start = time.time()
+        if clock.due():
             checkpoint()
-            t_ckpt = time.time()
-    seconds += time.time() - t_start
     checkpoint()
     log.close()
     return 0
@@ -701,7 +710,8 @@ def main(argv=None):
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--workers", type=int, default=0,
-                    help="inpaint: processes generating batches ahead (0 = in the training process); for GPUs")
+                    help="inpaint: processes generating batches ahead (0 = in the training process); 1 on a "
+                         "2-vCPU machine, more for GPUs")
     ap.add_argument("--category", default="chair", choices=F.CATEGORIES, help="seg: the category")
     d = default_config()
     for k, v in d.items():  # every config value can be overridden on a fresh run
