@@ -120,13 +120,24 @@ def text_separation(clip, tok, attributes):
     return out
 
 
+def attribute_index(attr):
+    """A fixed index per attribute (furniture.EVAL_ATTRIBUTES first, then the rest of
+    furniture.ATTRIBUTES), so that a case's shapes and its C++ engine noise depend on --seed,
+    --shapes and the attribute, not on which other attributes --attributes lists or in
+    what order. For the default list it is the list position, as before. (The PyTorch
+    engine draws one batch of noise for all the cases, so its noise still depends on the list.)"""
+    rest = [x for x in F.ATTRIBUTES if x not in F.EVAL_ATTRIBUTES]
+    return F.EVAL_ATTRIBUTES.index(attr) if attr in F.EVAL_ATTRIBUTES else len(F.EVAL_ATTRIBUTES) + rest.index(attr)
+
+
 def build_cases(a, n_points):
     """Held-out cases: for each attribute, --shapes sources, both directions."""
     cases = []
-    for ai, attr in enumerate(a.attributes):
+    for attr in a.attributes:
+        ai = attribute_index(attr)
         cat, part, key, how = F.ATTRIBUTES[attr]
         for i in range(a.shapes):
-            for d in (-1, 1):
+            for j, d in enumerate((-1, 1)):
                 rng = F.rng_for(a.seed, i, STREAM_EVAL + ai)
                 pr = F.make_pair(rng, attribute=attr, direction=d, yaw="none")
                 r2 = F.rng_for(a.seed, i, STREAM_EVAL + 100 + ai)
@@ -137,6 +148,7 @@ def build_cases(a, n_points):
                 tpp = pr["target_part_points"]
                 tgt_part = tpp[F.fps(tpp, max(m, 1), int(r2.integers(0, len(tpp))))]
                 cases.append(dict(attr=attr, cat=cat, part=part, key=key, dir=d, shape=i,
+                                  engine_seed=(ai * a.shapes + i) * 2 + j,
                                   prompt=F.canonical_prompt(cat, part, key, d), src=src, mask=mask,
                                   labels=pr["source_labels"][idx], tgt_part=tgt_part,
                                   dense=pr["source_points"], dense_labels=pr["source_labels"],
@@ -206,7 +218,7 @@ def run_cpp(a, cases, models_dir, tmp):
         np.savetxt(os.path.join(d, "labels.txt"), c["dense_labels"], fmt="%d")
         cmd = [a.blendedpc, "edit", "--in", os.path.join(d, "in.ply"), "--category", c["cat"], "--prompt",
                c["prompt"], "--labels", os.path.join(d, "labels.txt"), "--models", models_dir, "--no-upsample",
-               "--steps", str(a.steps), "--t-r", str(a.t_r), "--guidance", str(a.guidance), "--seed", str(k),
+               "--steps", str(a.steps), "--t-r", str(a.t_r), "--guidance", str(a.guidance), "--seed", str(c["engine_seed"]),
                "--threads", str(a.threads), "--out", os.path.join(d, "out"), "-q"]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode != 0:
@@ -409,6 +421,9 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args(argv)
     a.attributes = [x for x in a.attributes.split(",") if x]
+    bad = [x for x in a.attributes if x not in F.ATTRIBUTES]
+    if bad:
+        raise SystemExit("--attributes: unknown %s (expected some of: %s)" % (", ".join(bad), ", ".join(F.ATTRIBUTES)))
     a.t_r = min(a.t_r, a.steps)
     torch.set_num_threads(a.threads)
     engines = ["py", "cpp"] if a.engine == "both" else [a.engine]

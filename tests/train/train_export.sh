@@ -210,6 +210,19 @@ assert len(rows) == 4 and all(r["n"] == 2 for r in rows), rows
 assert len(j["cases"]) == 8 and len(j["renders"]) == 4, (len(j["cases"]), j["renders"])
 assert set(j["segmentation"]) == {"chair", "table", "lamp"}, j["segmentation"]
 PY
+# A case depends on --seed, --shapes and its attribute only: the same attribute listed alone
+# (its index in the list changes from 1 to 0) gives the same shapes, noise and figures.
+"$py" scripts/train/evaluate.py --models "$tmp/models" --out "$tmp/eval1" --engine cpp --blendedpc "$blendedpc" \
+  --shapes 2 --steps 4 --t-r 2 --attributes shade_size --seg-shapes 0
+"$py" - "$tmp/eval/eval.json" "$tmp/eval1/eval.json" <<'PY'
+import json, sys
+key = lambda c: (c["attribute"], c["direction"], c["shape"])
+full = {key(c): c["cpp"] for c in json.load(open(sys.argv[1]))["cases"]}
+sub = json.load(open(sys.argv[2]))["cases"]
+assert len(sub) == 4 and all(c["attribute"] == "shade_size" for c in sub), sub
+for c in sub:
+    assert c["cpp"] == full[key(c)], (key(c), c["cpp"], full[key(c)])
+PY
 # --shapes 0: segmentation only, no edit cases.
 "$py" scripts/train/evaluate.py --models "$tmp/models" --out "$tmp/eval0" --engine cpp --blendedpc "$blendedpc" \
   --shapes 0 --seg-shapes 1
