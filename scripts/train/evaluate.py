@@ -121,13 +121,13 @@ def text_separation(clip, tok, attributes):
 
 
 def attribute_index(attr):
-    """A fixed index per attribute (furniture.EVAL_ATTRIBUTES first, then the rest of
-    furniture.ATTRIBUTES), so that a case's shapes and its C++ engine noise depend on --seed,
-    --shapes and the attribute, not on which other attributes --attributes lists or in
-    what order. For the default list it is the list position, as before. (The PyTorch
-    engine draws one batch of noise for all the cases, so its noise still depends on the list.)"""
-    rest = [x for x in F.ATTRIBUTES if x not in F.EVAL_ATTRIBUTES]
-    return F.EVAL_ATTRIBUTES.index(attr) if attr in F.EVAL_ATTRIBUTES else len(F.EVAL_ATTRIBUTES) + rest.index(attr)
+    """A fixed index per attribute, its position in furniture.EVAL_ATTRIBUTES (the attributes
+    furniture.MEASURES can measure, the only ones this script evaluates), so that a case's
+    shapes and its C++ engine noise depend on --seed, --shapes and the attribute, not on which
+    other attributes --attributes lists or in what order. For the default list it is the list
+    position, as before. (The PyTorch engine draws one batch of noise for all the cases, so its
+    noise still depends on the list.)"""
+    return F.EVAL_ATTRIBUTES.index(attr)
 
 
 def build_cases(a, n_points):
@@ -421,9 +421,10 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args(argv)
     a.attributes = [x for x in a.attributes.split(",") if x]
-    bad = [x for x in a.attributes if x not in F.ATTRIBUTES]
-    if bad:
-        raise SystemExit("--attributes: unknown %s (expected some of: %s)" % (", ".join(bad), ", ".join(F.ATTRIBUTES)))
+    bad = [x for x in a.attributes if x not in F.EVAL_ATTRIBUTES]
+    if bad:  # the others (e.g. leg thickness, top shape) have no measure in furniture.MEASURES
+        raise SystemExit("--attributes: cannot evaluate %s (expected some of: %s)"
+                         % (", ".join(bad), ", ".join(F.EVAL_ATTRIBUTES)))
     a.t_r = min(a.t_r, a.steps)
     torch.set_num_threads(a.threads)
     engines = ["py", "cpp"] if a.engine == "both" else [a.engine]
