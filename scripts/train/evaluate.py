@@ -120,21 +120,16 @@ def text_separation(clip, tok, attributes):
     return out
 
 
-def attribute_index(attr):
-    """A fixed index per attribute, its position in furniture.EVAL_ATTRIBUTES (the attributes
-    furniture.MEASURES can measure, the only ones this script evaluates), so that a case's
-    shapes and its C++ engine noise depend on --seed, --shapes and the attribute, not on which
-    other attributes --attributes lists or in what order. For the default list it is the list
-    position, as before. (The PyTorch engine draws one batch of noise for all the cases, so its
-    noise still depends on the list.)"""
-    return F.EVAL_ATTRIBUTES.index(attr)
-
-
 def build_cases(a, n_points):
     """Held-out cases: for each attribute, --shapes sources, both directions."""
     cases = []
     for attr in a.attributes:
-        ai = attribute_index(attr)
+        # A fixed index per attribute, its position in furniture.EVAL_ATTRIBUTES (main() refuses
+        # any other), so that a case's shapes and its C++ engine noise depend on --seed, --shapes
+        # and the attribute, not on which other attributes --attributes lists or in what order;
+        # for the default list it is the list position. (The PyTorch engine draws one batch of
+        # noise for all the cases, so its noise still depends on the list.)
+        ai = F.EVAL_ATTRIBUTES.index(attr)
         cat, part, key, how = F.ATTRIBUTES[attr]
         for i in range(a.shapes):
             for j, d in enumerate((-1, 1)):
