@@ -72,6 +72,42 @@ class CrossEntityAttention(nn.Module):
         self.zero_conv = nn.Conv1d(tokens, tokens, 1)  # Conv1d over the token axis: mixes token positions
 
 
+ZERO_CONV_TIES = ("none", "equivariant")
+
+
+@torch.no_grad()
+def tie_zero_conv(weight, bias):
+    """Projects one zero_conv (weight [T,T,1], bias [T], T = 2 + N tokens) in place onto the maps
+    that treat the N point tokens alike: on the point block a*I + b*(11^T - I), the point rows of
+    the text and time columns constant, the text and time rows' point entries constant, the point
+    biases constant (the mean over each set: the orthogonal projection, the average over all
+    permutations of the points). The text and time tokens' own entries stay free.
+    Why: the conv mixes token *positions* (A.2.4), and a point's position is its index in the FPS
+    order, which says nothing about where it lies on the shape. Trained freely, the point block's
+    entries that differ between indices are noise: in the 40,481-step demo model they were 0.06-0.26
+    (row norm) beside a diagonal of 1.2, with a flat singular spectrum, and they enter the
+    guidance signal of every point from every other point, masked or not."""
+    W = weight[:, :, 0]
+    B = W[2:, 2:]
+    n = B.shape[0]
+    d = torch.diagonal(B).mean()
+    o = (B.sum() - torch.diagonal(B).sum()) / max(1, n * (n - 1))
+    B.fill_(o)
+    B.diagonal().fill_(d)
+    for c in (0, 1):
+        W[2:, c] = W[2:, c].mean()
+        W[c, 2:] = W[c, 2:].mean()
+    bias[2:] = bias[2:].mean()
+
+
+def tie_zero_convs(net_or_state):
+    """tie_zero_conv on every control block of an InpaintE, or of its state_dict (an EMA shadow)."""
+    sd = net_or_state if isinstance(net_or_state, dict) else dict(net_or_state.named_parameters())
+    for k in sd:
+        if k.endswith("attn.zero_conv.weight"):
+            tie_zero_conv(sd[k], sd[k[:-len("weight")] + "bias"])
+
+
 class CtrlBlock(nn.Module):
     """ResidualCrossEntityAttentionBlock (A.2.3):
     x += c_proj(attn([c_q1(ln_1 x) + ZC(c_q2(ln1_guidance g)) | c_kv(ln_1 x)])); x += mlp(ln_2 x)."""

@@ -65,7 +65,7 @@ def default_config():
                 copy_prob=0.1, text_drop=0.5, seed=0, yaw="quarter", zero_conv_init="identity",
                 categories="chair,table,lamp", attributes="all", dense=2048, text_aux=0.0, compute="fp32",
                 small_t=0.0, small_t_max=16, kept_final=0.0, kept_final_n=4, kept_final_tmax=1,
-                kept_final_target="truth")
+                kept_final_target="truth", zero_conv_tie="none")
 
 
 # Config values a resumed run may change (the rest define the model or the data stream).
@@ -94,8 +94,13 @@ def default_config():
 # more about them), so this term asks for no accuracy the objective does not, only that the
 # prompt leave the kept points' prediction alone.
 KEPT_FINAL_TARGETS = ("truth", "uncond")
+# "zero_conv_tie" "equivariant" keeps every zero_conv on the maps that treat the point tokens
+# alike (model.tie_zero_conv: projected after every optimiser step, and once on the weights and
+# the EMA when switched on). A constraint on the weights' values, not on the objective, which
+# stays A.8's: the architecture and the exported files are the spec's (a full token-by-token
+# conv); only the trained values have that form. "none", the default, trains it freely as upstream.
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
-                    "kept_final", "kept_final_n", "kept_final_tmax", "kept_final_target")
+                    "kept_final", "kept_final_n", "kept_final_tmax", "kept_final_target", "zero_conv_tie")
 SIGMA_HAT_LAST = M.karras_sigmas(M.STEPS)[M.STEPS - 1] * (1.0 + M.churn_gamma(M.STEPS))  # the output's step
 
 # Classes of the auxiliary text loss (text_aux > 0): what a prompt asks for, (attribute,
@@ -479,6 +484,13 @@ def train_inpaint(a):
         step, seconds = state["step"], state["seconds"]
     if ema:
         ema.shadow = [{k: v.to(dev) for k, v in sh.items()} for sh in ema.shadow]
+    if cfg["zero_conv_tie"] not in M.ZERO_CONV_TIES:
+        raise SystemExit("--zero-conv-tie: one of %s, not %r" % (", ".join(M.ZERO_CONV_TIES), cfg["zero_conv_tie"]))
+    tie = cfg["zero_conv_tie"] == "equivariant"
+    if tie:  # a no-op on weights that have the form already (a run that had it from its start)
+        M.tie_zero_convs(net)
+        if ema:
+            M.tie_zero_convs(ema.shadow[0])
     # compute "bf16": forward and backward run on bfloat16 copies of the two networks (AVX512-BF16
     # products; about 2x faster than fp32 on this CPU, and torch 1.13's CPU autocast cannot run
     # these models). The fp32 weights stay the master copy: Adam, the EMA, the checkpoints and the
@@ -568,6 +580,8 @@ def train_inpaint(a):
                 torch.nn.utils.clip_grad_norm_(list(net.parameters()), cfg["grad_clip"])
                 torch.nn.utils.clip_grad_norm_(list(clip.parameters()) + list(aux.parameters()), cfg["grad_clip"])
         opt.step()
+        if tie:
+            M.tie_zero_convs(net)
         if ema:
             ema.update([net, clip], step)
         step += 1

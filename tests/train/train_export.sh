@@ -147,6 +147,43 @@ print("kept_final: batches and loss as specified")
 PY
 expect_refusal "--kept-final: a weight >= 0" inpaint --out "$tmp/run" --resume --steps 9 --kept-final -1
 expect_refusal "--kept-final-target: one of truth, uncond, not 'guess'" inpaint --out "$tmp/run" --resume --steps 9 --kept-final-target guess
+# --zero-conv-tie equivariant: from the step it is switched on, every zero_conv of the weights
+# and of the EMA treats the point tokens alike (it commutes with any permutation of them), and
+# tie_zero_conv is the orthogonal projection onto those maps.
+cp "$tmp/run/ckpt.pt" "$tmp/untied.pt"
+"$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --steps 5 --log-every 1 --zero-conv-tie equivariant
+"$py" - "$tmp/untied.pt" "$tmp/run/ckpt.pt" "$tmp/run/config.json" <<'PY'
+import json, sys
+sys.path.insert(0, "scripts/train")
+import torch, model as M
+def worst(sd):  # the largest change any zero_conv makes when the point tokens are permuted
+    g = torch.Generator().manual_seed(0)
+    out = 0.0
+    for k in sd:
+        if k.endswith("zero_conv.weight"):
+            W, b = sd[k][:, :, 0], sd[k[:-6] + "bias"]
+            P = torch.cat([torch.arange(2), 2 + torch.randperm(W.shape[0] - 2, generator=g)])
+            out = max(out, float((W[P][:, P] - W).abs().max()), float((b[P] - b).abs().max()))
+    return out
+before, after = torch.load(sys.argv[1]), torch.load(sys.argv[2])
+assert worst(before["model"]) > 0 and worst(before["ema"][0]) > 0, "the untied run's convs must differ by index"
+assert after["step"] == 5 and worst(after["model"]) == 0 and worst(after["ema"][0]) == 0
+assert {c["key"]: c["new"] for c in json.load(open(sys.argv[3]))["changes"]}["zero_conv_tie"] == "equivariant"
+g = torch.Generator().manual_seed(1)
+W, b, V, c = (torch.randn(s, generator=g, dtype=torch.float64) for s in ((10, 10, 1), (10,), (10, 10, 1), (10,)))
+PW, Pb, PV, Pc = W.clone(), b.clone(), V.clone(), c.clone()
+M.tie_zero_conv(PW, Pb)
+M.tie_zero_conv(PV, Pc)
+assert worst({"x.weight": PW, "x.bias": Pb}) < 1e-12
+inner = float(((W - PW) * PV).sum() + ((b - Pb) * Pc).sum())  # the residual is orthogonal to the subspace
+assert abs(inner) < 1e-9, inner
+QW, Qb = PW.clone(), Pb.clone()
+M.tie_zero_conv(QW, Qb)
+assert torch.allclose(QW, PW) and torch.allclose(Qb, Pb)  # idempotent
+assert torch.equal(PW[:2, :2], W[:2, :2]) and torch.equal(Pb[:2], b[:2])  # text and time entries free
+print("--zero-conv-tie: tied from step 5 (weights and EMA); the projection is orthogonal and idempotent")
+PY
+expect_refusal "--zero-conv-tie: one of none, equivariant, not 'full'" inpaint --out "$tmp/run" --resume --steps 9 --zero-conv-tie full
 # SIGTERM ends a run after its current step, with a final checkpoint.
 "$py" scripts/train/train.py inpaint --out "$tmp/run" --resume --minutes 5 --log-every 1 >"$tmp/term.log" 2>&1 &
 pid=$!
