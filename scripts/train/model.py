@@ -72,9 +72,6 @@ class CrossEntityAttention(nn.Module):
         self.zero_conv = nn.Conv1d(tokens, tokens, 1)  # Conv1d over the token axis: mixes token positions
 
 
-ZERO_CONV_TIES = ("none", "equivariant")
-
-
 @torch.no_grad()
 def tie_zero_conv(weight, bias):
     """Projects one zero_conv (weight [T,T,1], bias [T], T = 2 + N tokens) in place onto the maps

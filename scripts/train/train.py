@@ -99,6 +99,7 @@ KEPT_FINAL_TARGETS = ("truth", "uncond")
 # the EMA when switched on). A constraint on the weights' values, not on the objective, which
 # stays A.8's: the architecture and the exported files are the spec's (a full token-by-token
 # conv); only the trained values have that form. "none", the default, trains it freely as upstream.
+ZERO_CONV_TIES = ("none", "equivariant")
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
                     "kept_final", "kept_final_n", "kept_final_tmax", "kept_final_target", "zero_conv_tie")
 SIGMA_HAT_LAST = M.karras_sigmas(M.STEPS)[M.STEPS - 1] * (1.0 + M.churn_gamma(M.STEPS))  # the output's step
@@ -484,13 +485,6 @@ def train_inpaint(a):
         step, seconds = state["step"], state["seconds"]
     if ema:
         ema.shadow = [{k: v.to(dev) for k, v in sh.items()} for sh in ema.shadow]
-    if cfg["zero_conv_tie"] not in M.ZERO_CONV_TIES:
-        raise SystemExit("--zero-conv-tie: one of %s, not %r" % (", ".join(M.ZERO_CONV_TIES), cfg["zero_conv_tie"]))
-    tie = cfg["zero_conv_tie"] == "equivariant"
-    if tie:  # a no-op on weights that have the form already (a run that had it from its start)
-        M.tie_zero_convs(net)
-        if ema:
-            M.tie_zero_convs(ema.shadow[0])
     # compute "bf16": forward and backward run on bfloat16 copies of the two networks (AVX512-BF16
     # products; about 2x faster than fp32 on this CPU, and torch 1.13's CPU autocast cannot run
     # these models). The fp32 weights stay the master copy: Adam, the EMA, the checkpoints and the
@@ -506,6 +500,13 @@ def train_inpaint(a):
                          "1 to 1024, not %g, %d and %d" % (cfg["kept_final"], cfg["kept_final_n"], cfg["kept_final_tmax"]))
     if cfg["kept_final_target"] not in KEPT_FINAL_TARGETS:
         raise SystemExit("--kept-final-target: one of %s, not %r" % (", ".join(KEPT_FINAL_TARGETS), cfg["kept_final_target"]))
+    if cfg["zero_conv_tie"] not in ZERO_CONV_TIES:
+        raise SystemExit("--zero-conv-tie: one of %s, not %r" % (", ".join(ZERO_CONV_TIES), cfg["zero_conv_tie"]))
+    tie = cfg["zero_conv_tie"] == "equivariant"
+    if tie:  # a no-op on weights that have the form already (a run that had it from its start)
+        M.tie_zero_convs(net)
+        if ema:
+            M.tie_zero_convs(ema.shadow[0])
     if cfg["compute"] == "bf16":
         net_c, clip_c = copy.deepcopy(net).bfloat16(), copy.deepcopy(clip).bfloat16()
         pairs = list(zip(list(net_c.parameters()) + list(clip_c.parameters()), params))
