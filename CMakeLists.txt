@@ -52,6 +52,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
 
 include(cmake/modules.cmake)
+include(cmake/embed.cmake)
 
 # Library modules, in dependency order: bpc_module(name DEPS ...).
 # Each module is src/<name>/*.cpp with headers in include/blendedpc/<name>/.
@@ -63,10 +64,20 @@ bpc_module(text    DEPS bpc_nn bpc_weights ZLIB::ZLIB)
 bpc_module(model   DEPS bpc_nn bpc_weights)
 bpc_module(diffusion DEPS bpc_model bpc_weights)
 bpc_module(render  DEPS bpc_io PNG::PNG)
+bpc_embed(bpc_render src/render/viewer.html viewer_template)  # render/viewer.hpp's page
 bpc_module(segment DEPS bpc_nn bpc_weights bpc_io)
 bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render)
 bpc_module(metrics DEPS bpc_nn bpc_render bpc_text bpc_segment bpc_io)
 bpc_module(eval    DEPS bpc_edit bpc_metrics)
+# The web app (blendedpc serve) needs Debian's cpp-httplib (libcpp-httplib-dev);
+# without it the rest builds and `serve` says what to install.
+pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
+if(HTTPLIB_FOUND)
+  bpc_module(serve DEPS bpc_edit bpc_render bpc_segment PkgConfig::HTTPLIB)
+  bpc_embed(bpc_serve src/serve/app.html serve_app)  # the app page
+else()
+  message(STATUS "cpp-httplib not found (apt-get install libcpp-httplib-dev): blendedpc serve is not built")
+endif()
 
 add_subdirectory(tools)
 

@@ -22,6 +22,11 @@ if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
   bpc_tests(cli)
 endif()
 
+# Headless-Chromium tests of the viewer page and the web app (label browser).
+if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/browser AND TARGET blendedpc AND TARGET make-tiny-weights)
+  add_subdirectory(browser)
+endif()
+
 # Converter round trips (label convert): Python tests driving scripts/convert.py and tools/bpc-forward.
 if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/convert)
   add_subdirectory(convert)

@@ -6,3 +6,7 @@ target_link_libraries(blendedpc PRIVATE
 target_compile_definitions(blendedpc PRIVATE
   BLENDEDPC_VERSION="${PROJECT_VERSION}"
   BLENDEDPC_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+if(TARGET bpc_serve)
+  target_link_libraries(blendedpc PRIVATE bpc_serve)
+  target_compile_definitions(blendedpc PRIVATE BLENDEDPC_HAVE_SERVE)
+endif()

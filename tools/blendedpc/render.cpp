@@ -1,8 +1,9 @@
 // blendedpc render --in FILE [--in FILE ...] --out FILE.png [--size N] [--frame shapetalk|pointe]
 //                  [--radius R] [--supersample S] [--no-shading] [--no-rgb] [--fit R [--same-frame]]
-//                  [--columns C]
+//                  [--columns C] [--turntable N [--frame-ms MS]]
 // Renders point clouds with BlendedPC's camera (render/render.hpp) to one PNG;
-// several inputs are laid side by side (e.g. input | output).
+// several inputs are laid side by side (e.g. input | output). --turntable N
+// writes an animated PNG of N views around the up axis instead (turntable.hpp).
 #include <cstdio>
 #include <memory>
 
@@ -11,6 +12,7 @@
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/render/png.hpp"
 #include "blendedpc/render/render.hpp"
+#include "blendedpc/render/turntable.hpp"
 #include "cli.hpp"
 
 namespace bpc::cli {
@@ -29,6 +31,8 @@ struct RenderCliOptions {
   float fit = 0.f;
   bool same_frame = false;  // --fit from the first cloud, applied to every cloud
   int columns = 0;
+  int turntable = 0;  // frames; 0 = one still image
+  int frame_ms = 100;
 };
 
 int run_render(const RenderCliOptions& o) {
@@ -46,6 +50,7 @@ int run_render(const RenderCliOptions& o) {
   // --fit is applied here rather than through RenderOptions::fit_radius, so that
   // --same-frame can reuse the first cloud's fit.
   std::vector<render::Image> images;
+  std::vector<io::PointCloud> clouds;  // --turntable: every cloud, rendered per frame
   render::Fit fit;
   for (size_t i = 0; i < o.in.size(); ++i) {
     io::PointCloud cloud = io::read_point_cloud(o.in[i]);
@@ -54,7 +59,20 @@ int run_render(const RenderCliOptions& o) {
       if (i == 0 || !o.same_frame) fit = render::fit_to_radius(cloud.coords, o.fit);
       render::apply_fit(cloud.coords, fit);
     }
-    images.push_back(render::render_point_cloud(cloud, ro));
+    if (o.turntable > 0) clouds.push_back(std::move(cloud));
+    else images.push_back(render::render_point_cloud(cloud, ro));
+  }
+  if (o.turntable > 0) {
+    render::TurntableOptions to;
+    to.frames = o.turntable;
+    to.frame_ms = o.frame_ms;
+    to.render = ro;
+    to.columns = o.columns;
+    auto frames = render::turntable_frames(clouds, to);
+    render::write_apng(out, frames, o.frame_ms);
+    std::printf("wrote: %s (animated PNG, %d frames of %dx%d, %zu cloud%s)\n", out.string().c_str(), o.turntable,
+                frames[0].width, frames[0].height, clouds.size(), clouds.size() == 1 ? "" : "s");
+    return 0;
   }
   render::Image image = images.size() == 1 ? images[0] : render::tile_images(images, o.columns);
   render::write_png(out, image);
@@ -83,6 +101,12 @@ void register_render(CLI::App& app, Context& ctx) {
   sub->add_flag("--same-frame", o->same_frame,
                 "With --fit: one centring and scale, the first cloud's, for every cloud (before/after at the same scale)");
   sub->add_option("--columns", o->columns, "Views per row when tiling several inputs (0 = one row)");
+  sub->add_option("--turntable", o->turntable,
+                  "Write an animated PNG of N views around the up axis (frame 0 = the still view), clouds side by side")
+      ->check(CLI::Range(2, 720));
+  sub->add_option("--frame-ms", o->frame_ms, "With --turntable: milliseconds per frame")
+      ->check(CLI::Range(1, 65535))
+      ->capture_default_str();
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_render(*o); }; });
 }
