@@ -136,4 +136,15 @@ void write_turntable(const std::filesystem::path& path, const std::vector<io::Po
   write_apng(path, turntable_frames(clouds, options), options.frame_ms);
 }
 
+void write_edit_turntable(const std::filesystem::path& path, const io::PointCloud& input_pointe,
+                          const io::PointCloud& output_pointe, TurntableOptions options) {
+  const Fit fit = fit_to_radius(input_pointe.coords, 0.4f);
+  io::PointCloud a = input_pointe, b = output_pointe;
+  apply_fit(a.coords, fit);
+  apply_fit(b.coords, fit);
+  options.render.use_rgb = false;
+  options.render.fit_radius = 0.f;
+  write_turntable(path, {a, b}, options);
+}
+
 }  // namespace bpc::render

@@ -44,4 +44,10 @@ void write_apng(const std::filesystem::path& path, const std::vector<Image>& fra
 void write_turntable(const std::filesystem::path& path, const std::vector<io::PointCloud>& clouds,
                      const TurntableOptions& options = {});
 
+// An edit's before | after turntable, as the edit's PNG renders draw them: both
+// clouds in the Point-E frame, centred and scaled by the input's fit to radius
+// 0.4 (render::fit_to_radius), position colours (use_rgb off).
+void write_edit_turntable(const std::filesystem::path& path, const io::PointCloud& input_pointe,
+                          const io::PointCloud& output_pointe, TurntableOptions options = {});
+
 }  // namespace bpc::render
