@@ -60,13 +60,19 @@ def tiny_models(tool, work):
     return d
 
 
-def write_chair(path, n=3000):
-    """A chair of boxes (seat, back, four legs), Y up, ASCII PLY, deterministic."""
+def write_chair(path, n=3000, labels_path=None):
+    """A chair of boxes (seat, back, four legs), Y up, ASCII PLY, deterministic;
+    with labels_path, its part labels one per line (BlendedPC's chair table:
+    back 0, seat 1, leg 2)."""
     import random
     g = random.Random(7)
     boxes = [(-0.25, 0.25, 0.40, 0.46, -0.25, 0.25), (-0.25, 0.25, 0.46, 1.00, -0.25, -0.20),
              (-0.25, -0.20, 0.0, 0.40, -0.25, -0.20), (0.20, 0.25, 0.0, 0.40, -0.25, -0.20),
              (-0.25, -0.20, 0.0, 0.40, 0.20, 0.25), (0.20, 0.25, 0.0, 0.40, 0.20, 0.25)]
+    labels = [1, 0, 2, 2, 2, 2]
+    if labels_path:
+        with open(labels_path, "w") as f:
+            f.write("".join("%d\n" % labels[i % len(boxes)] for i in range(n)))
     with open(path, "w") as f:
         f.write("ply\nformat ascii 1.0\nelement vertex %d\nproperty float x\nproperty float y\nproperty float z\nend_header\n" % n)
         for i in range(n):

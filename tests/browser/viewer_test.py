@@ -24,12 +24,13 @@ def main():
     os.makedirs(work)
     models = browser.tiny_models(tool, work)
     chair = os.path.join(work, "chair.ply")
-    browser.write_chair(chair)
+    labels = os.path.join(work, "labels.txt")
+    browser.write_chair(chair, labels_path=labels)  # the tiny segmenter's labels are arbitrary
     run_dir = os.path.join(work, "run")
     for prompt, part in (("shorter legs", "leg"), ("a thicker seat", "seat")):
         out = os.path.join(run_dir, prompt.replace(" ", "-"))
         browser.run([bin_, "edit", "--quiet", "--in", chair, "--category", "chair", "--prompt", prompt, "--part", part,
-                     "--models", models, "--out", out, "--steps", "8", "--t-r", "4", "--upsample-steps", "4"])
+                     "--labels", labels, "--models", models, "--out", out, "--steps", "8", "--t-r", "4", "--upsample-steps", "4"])
     one = os.path.join(work, "one.html")
     grid = os.path.join(work, "grid.html")
     browser.run([bin_, "view", os.path.join(run_dir, "shorter-legs"), "--out", one])
@@ -48,21 +49,30 @@ def main():
         after = browser.ink(d, "canvas-0")
         print("after:", after)
         total = after["width"] * after["height"]
-        # The cloud is fitted to radius 0.4 seen from 2.9 away with a 25 degree view:
-        # it lies in the central 80% of the canvas, and covers a fair part of it.
+        # The tiny models' output is noise about the shape: it draws, but may leave the frame.
         assert after["inside"] > 0.01 * total, after
-        assert after["outside"] == 0, after
         browser.snap(d, "canvas-0", "after")
 
         d.find_element("id", "toggle").click()
         assert d.execute_script("return window.bpcViewer.state.blend") == 0
         before = browser.ink(d, "canvas-0")
         print("before:", before)
+        # The input is fitted to radius 0.4 and seen from 2.9 away with a 25 degree view:
+        # it lies in the central 80% of the canvas, and covers a fair part of it.
         assert before["inside"] > 0.01 * total and before["outside"] == 0, before
         browser.snap(d, "canvas-0", "before")
         changed = browser.diff(d, "before", "after")
         print("toggle: %d of %d pixels change" % (changed, total))
         assert changed > 0.002 * total
+
+        # Highlight (on the input): the edited part turns red.
+        plain = browser.ink(d, "canvas-0")["red"]
+        d.find_element("id", "highlight").click()
+        lit = browser.ink(d, "canvas-0")
+        print("red pixels: %d plain, %d highlighted" % (plain, lit["red"]))
+        assert lit["red"] > plain + 0.002 * total
+
+        d.find_element("id", "highlight").click()  # off again
 
         # The slider half way: a third picture, different from both ends.
         d.execute_script("var s = document.getElementById('blend'); s.value = 50;"
@@ -73,17 +83,13 @@ def main():
         print("slider at 50%%: %d pixels differ from before, %d from after" % (a, b))
         assert a > 0.001 * total and b > 0.001 * total
 
-        # Highlight: the edited part turns red.
-        plain = browser.ink(d, "canvas-0")["red"]
-        d.find_element("id", "highlight").click()
-        lit = browser.ink(d, "canvas-0")
-        print("red pixels: %d plain, %d highlighted" % (plain, lit["red"]))
-        assert lit["red"] > plain + 0.002 * total
-
         # Point size: bigger points cover more pixels.
+        d.find_element("id", "toggle").click()  # to the input, fitted to the frame
+        small = browser.ink(d, "canvas-0")
         d.execute_script("var s = document.getElementById('size'); s.value = 30; s.dispatchEvent(new Event('input'));")
         big = browser.ink(d, "canvas-0")
-        assert big["inside"] > lit["inside"] * 1.2, (big, lit)
+        print("point size 12 -> 30: %d -> %d pixels drawn" % (small["inside"], big["inside"]))
+        assert big["inside"] > small["inside"] * 1.2, (big, small)
 
         # Copy and masked views draw too.
         for view in ("copy", "masked"):
