@@ -103,6 +103,7 @@ class PipelineBackend : public EditBackend {
       throw InputError("seed", "this backend samples the shape with the edit's seed: load the shape again with seed " +
                                    std::to_string(job.seed));
     if (job.t_r >= 0) p.edit.t_r = job.t_r;
+    if (job.steps > 0) p.edit.steps = job.steps;
     // The bundled demo models have no upsampler: edit their base points (as `edit --no-upsample`).
     p.edit.upsample = fs::exists(models_ / "upsampler.safetensors");
     const nn::Precision before = nn::precision();
@@ -112,6 +113,7 @@ class PipelineBackend : public EditBackend {
     } else if (job.profile != "full") {
       throw InputError("profile", "expected full or fast, got '" + job.profile + "'");
     }
+    if (job.upsample_steps > 0) p.edit.upsample_steps = job.upsample_steps;
     auto watch = [&](const ProgressEvent& ev) {
       if (cancel.load()) throw Cancelled();  // from the sampler's step loop: nothing written yet
       if (progress) progress(ev);

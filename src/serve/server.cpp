@@ -283,6 +283,9 @@ struct Server::Impl {
     if (e.profile != "full" && e.profile != "fast") return fail(res, 400, "profile: expected full or fast");
     if (!field(req, "t_r").empty() && (!parse_number(field(req, "t_r"), &e.t_r) || e.t_r < 1))
       return fail(res, 400, "t_r: '" + field(req, "t_r") + "' is not a positive integer");
+    for (auto [key, dst] : {std::pair<const char*, int*>{"steps", &e.steps}, {"upsample_steps", &e.upsample_steps}})
+      if (!field(req, key).empty() && (!parse_number(field(req, key), dst) || *dst < 1 || *dst > 1024))
+        return fail(res, 400, std::string(key) + ": '" + field(req, key) + "' is not within 1..1024");
     e.seed = s->info.seed;
     if (!field(req, "seed").empty() && !parse_number(field(req, "seed"), &e.seed))
       return fail(res, 400, "seed: '" + field(req, "seed") + "' is not a non-negative integer");

@@ -110,10 +110,12 @@ def main():
         # The CLI's edit with the same options: the reference for the download.
         ref = os.path.join(work, "cli-out")
         browser.run([bin_, "edit", "--quiet", "--in", chair, "--category", "chair", "--prompt", "shorter legs",
-                     "--part", part, "--t-r", "4", "--seed", "3", "--models", models, "--out", ref])
+                     "--part", part, "--t-r", "4", "--seed", "3", "--steps", "8", "--upsample-steps", "4", "--models", models, "--out", ref])
 
         # The edit, with the CLI's options.
-        d.execute_script("document.getElementById('t_r').value = '4';")
+        d.execute_script("document.getElementById('t_r').value = '4';"
+                         "document.getElementById('steps').value = '8';"
+                         "document.getElementById('upsample_steps').value = '4';")
         d.find_element("id", "run").click()
         seen = set()
 
@@ -135,7 +137,7 @@ def main():
         print("output.ply: served %d bytes, CLI %d bytes" % (len(got), len(want)))
         assert got == want, "the served output.ply differs from the CLI's"
         meta = json.loads(urllib.request.urlopen(links["metadata.json"], timeout=30).read())
-        assert meta["prompt"] == "shorter legs" and meta["t_r"] == 4 and meta["seed"] == 3
+        assert meta["prompt"] == "shorter legs" and meta["t_r"] == 4 and meta["seed"] == 3 and meta["steps"] == 8
 
         d.switch_to.frame(d.find_element("id", "result-view"))
         wait("the result viewer", lambda: d.execute_script("return !!(window.bpcViewer && window.bpcViewer.ready)"), 60)

@@ -45,6 +45,8 @@ struct EditJob {
   int t_r = -1;                 // -1 = the default
   uint64_t seed = 0;
   std::string profile = "full"; // full | fast
+  int steps = -1;               // base-stage steps (-1 = the default, 64)
+  int upsample_steps = -1;      // upsampler steps (-1 = the profile's)
 };
 
 class Cancelled : public std::exception {
