@@ -280,7 +280,7 @@ void write_viewer_html(const fs::path& out, const std::vector<EditView>& edits, 
   write_text_atomically(out, viewer_html(edits, o));
 }
 
-void write_viewer_html(const fs::path& out, const std::vector<fs::path>& dirs, const ViewerOptions& o) {
+void write_viewer_html_from_folders(const fs::path& out, const std::vector<fs::path>& dirs, const ViewerOptions& o) {
   std::vector<EditView> edits;
   for (const auto& d : dirs)
     for (const auto& f : edit_folders(d)) edits.push_back(load_edit_folder(f));

@@ -68,7 +68,7 @@ std::string viewer_html(const std::vector<EditView>& edits, const ViewerOptions&
 void write_viewer_html(const std::filesystem::path& out, const std::vector<EditView>& edits,
                        const ViewerOptions& options = {});
 // Convenience: every edit folder under each path (edit_folders), one cell each.
-void write_viewer_html(const std::filesystem::path& out, const std::vector<std::filesystem::path>& dirs,
-                       const ViewerOptions& options = {});
+void write_viewer_html_from_folders(const std::filesystem::path& out, const std::vector<std::filesystem::path>& dirs,
+                                    const ViewerOptions& options = {});
 
 }  // namespace bpc::render
