@@ -62,12 +62,13 @@ def main():
         d.get(url)
         wait("the categories", lambda: len(d.find_elements("css selector", "#category option")) > 1, 30)
 
-        # A bad upload: a clear error on the page, the server still answering.
+        # A bad upload: the reader's error on the page, the server still answering.
+        d.find_element("css selector", "#category option[value=chair]").click()
         d.find_element("id", "file").send_keys(bad)
         d.find_element("id", "load").click()
         err = wait("the upload error", lambda: d.find_element("id", "shape-error").text, 30)
         print("bad upload:", err)
-        assert err.startswith("blendedpc: error:") and "broken.ply" in err, err
+        assert err.startswith("blendedpc: error:") and "broken.ply" in err and "category" not in err, err
         assert proc.poll() is None
         assert json.load(urllib.request.urlopen(url + "api/info", timeout=10))["categories"]
         shapes_dir = os.path.join(serve_work, "shapes")
@@ -76,7 +77,6 @@ def main():
         # The chair: uploaded, segmented, shown by part.
         d.execute_script("document.getElementById('file').value = '';")
         d.find_element("id", "file").send_keys(chair)
-        d.find_element("css selector", "#category option[value=chair]").click()
         d.execute_script("document.getElementById('seed').value = '3';")
         d.find_element("id", "load").click()
         status = wait("the shape", lambda: d.find_element("id", "shape-status").text if "parts:" in
