@@ -64,8 +64,9 @@ bpc_module(model   DEPS bpc_nn bpc_weights)
 bpc_module(diffusion DEPS bpc_model bpc_weights)
 bpc_module(render  DEPS bpc_io PNG::PNG)
 bpc_module(segment DEPS bpc_nn bpc_weights bpc_io)
-bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render)
 bpc_module(metrics DEPS bpc_nn bpc_render bpc_text bpc_segment bpc_io)
+# edit uses the shape classifier (metrics/shape_classifier) to infer a category.
+bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render bpc_metrics)
 bpc_module(eval    DEPS bpc_edit bpc_metrics)
 
 add_subdirectory(tools)

@@ -2,7 +2,10 @@
 # The test command: setup, configure, build, run every ctest label.
 # Usage: scripts/test.sh [extra ctest args...]
 # Environment: BUILD_DIR (default build), BLENDEDPC_FIXTURES (default ../shared/fixtures),
-#              JOBS (default nproc).
+#              BLENDEDPC_REALDATA (default ../shared/realdata), JOBS (default nproc),
+#              BLENDEDPC_SKIP_SANITIZE=1 (no ASan+UBSan pass).
+# Tests whose data is absent skip with a message; the summary at the end counts
+# them by reason (no fixtures, no real data, no Chromium, ...).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -10,13 +13,16 @@ scripts/setup.sh
 
 build="${BUILD_DIR:-build}"
 jobs="${JOBS:-$(nproc)}"
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON >/dev/null
+# ccache, where installed, makes a rebuild of unchanged sources free.
+launcher=()
+if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache); fi
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" >/dev/null
 cmake --build "$build" -j "$jobs"
 
 # The IO and weights suites (untrusted-input parsers) also run under ASan+UBSan.
 if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
   san="${build}-sanitize"
-  cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON \
+  cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" \
     -DBLENDEDPC_SANITIZE_ADDRESS=ON -DBLENDEDPC_SANITIZE_UNDEFINED=ON >/dev/null
   san_targets=()
   for t in test_weights test_io; do
@@ -32,4 +38,7 @@ if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
 fi
 
 cd "$build"
-ctest --output-on-failure -j "$jobs" "$@"
+rc=0
+ctest --output-on-failure -j "$jobs" --output-junit ctest-junit.xml "$@" || rc=$?
+if [ -f ctest-junit.xml ]; then /usr/bin/python3 "$here/scripts/test-summary.py" ctest-junit.xml || true; fi
+exit "$rc"

@@ -8,6 +8,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/random.hpp"
 #include "blendedpc/diffusion/schedule.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -147,9 +148,8 @@ nlohmann::json NoiseRecord::draws_json() const {
   return list;
 }
 
-void NoiseRecord::save(const fs::path& noise_file) const {
+nlohmann::json NoiseRecord::add_tensors(weights::SafeTensorsWriter& w, const std::string& subject) const {
   nlohmann::json list = draws_json();
-  weights::SafeTensorsWriter w;
   std::vector<std::string> names;
   for (size_t k = 0; k < draws.size(); ++k) {
     const NoiseDraw& d = draws[k];
@@ -162,10 +162,16 @@ void NoiseRecord::save(const fs::path& noise_file) const {
     }
     names.push_back(name);
     if (static_cast<int64_t>(d.values.size()) != d.numel())
-      throw Error(noise_file.string(), "draw " + d.role.str() + " has " + std::to_string(d.values.size()) +
-                                           " values for shape " + weights::shape_str(d.shape));
+      throw Error(subject, "draw " + d.role.str() + " has " + std::to_string(d.values.size()) +
+                               " values for shape " + weights::shape_str(d.shape));
     w.add_f32(name, d.shape, d.values.data());
   }
+  return list;
+}
+
+void NoiseRecord::save(const fs::path& noise_file) const {
+  weights::SafeTensorsWriter w;
+  nlohmann::json list = add_tensors(w, noise_file.string());
   w.set_metadata("format", "blendedpc");
   w.set_metadata("kind", "noise");
   w.set_metadata("draws", list.dump());
@@ -251,5 +257,25 @@ void RecordingNoise::skip(size_t n, const NoiseRole& role) {
   d.used = false;
   record_.draws.push_back(std::move(d));
 }
+
+}  // namespace bpc::diffusion
+
+namespace bpc::diffusion {
+
+SeededNoise& StageSeededNoise::stream(const NoiseRole& role) {
+  const std::string key = role.run + "/" + role.stage;
+  for (auto& [k, s] : streams_)
+    if (k == key) return *s;
+  // The key's FNV-1a mixed into the seed, then splitmix64's finaliser.
+  uint64_t z = seed_ + 0x9e3779b97f4a7c15ull * (fnv1a(key) | 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  z ^= z >> 31;
+  streams_.emplace_back(key, std::make_unique<SeededNoise>(z));
+  return *streams_.back().second;
+}
+
+void StageSeededNoise::randn(float* out, size_t n, const NoiseRole& role) { stream(role).randn(out, n, role); }
+void StageSeededNoise::skip(size_t n, const NoiseRole& role) { stream(role).skip(n, role); }
 
 }  // namespace bpc::diffusion

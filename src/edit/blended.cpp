@@ -117,8 +117,41 @@ std::vector<float> upsample(model::Upsampler& up, std::span<const float> base, c
   return out;
 }
 
+CopyPass run_copy_pass(model::InpaintE& base, std::span<const float> full_guidance, std::span<const float> copy_text,
+                       const EditOptions& opt, diffusion::NoiseSource& noise, const ProgressCallback& progress) {
+  opt.validate();
+  const int n = base.config().n_points;
+  const size_t sz = size_t(6) * n;
+  if (full_guidance.size() != sz)
+    throw InputError("edit", "the input has " + std::to_string(full_guidance.size() / 6) + " points, the model takes " +
+                                 std::to_string(n));
+  diffusion::StageConfig cfg = diffusion::StageConfig::base();
+  cfg.steps = opt.steps;
+  cfg.guidance_scale = opt.guidance_scale;
+  CopyPass cp;
+  cp.steps = opt.steps;
+  cp.points = n;
+  cp.noise = std::make_shared<NoiseRecord>();
+  cp.trajectory.resize(size_t(opt.steps));
+  auto t0 = std::chrono::steady_clock::now();
+  diffusion::RecordingNoise rec(noise, *cp.noise);
+  InpaintEEps copy_model(base, full_guidance, copy_text, uses_cfg(opt.guidance_scale));
+  diffusion::SampleOptions so;
+  so.run = "copy";
+  so.progress = progress;
+  so.progress_stage = "copy pass";
+  so.on_denoise = opt.on_copy_denoise;
+  so.after_step = [&](int i, float* x) { cp.trajectory[size_t(i)].assign(x, x + sz); };
+  auto r = diffusion::sample_stage(copy_model, rec, cfg, so);
+  cp.calls = r.denoiser_calls;
+  cp.base = r.den;
+  unscale_channels(cp.base, n);
+  cp.seconds = seconds_since(t0);
+  return cp;
+}
+
 EditResult run_edit(const EditModels& models, const EditInputs& in, const EditOptions& opt,
-                    diffusion::NoiseSource& noise, const ProgressCallback& progress) {
+                    diffusion::NoiseSource& noise, const ProgressCallback& progress, const CopyPass* copy) {
   opt.validate();
   if (!models.base) throw Error("edit", "no Inpaint-E model");
   if (opt.upsample && !models.upsampler) throw Error("edit", "no upsampler model (or pass --no-upsample)");
@@ -145,24 +178,25 @@ EditResult run_edit(const EditModels& models, const EditInputs& in, const EditOp
   const bool cfg_on = uses_cfg(opt.guidance_scale);
 
   // ---- copy pass (every mode but inpaint-only needs its trajectory)
-  auto record = std::make_shared<NoiseRecord>();
-  std::vector<std::vector<float>> trajectory{size_t(steps)};
-  if (opt.mode != EditMode::inpaint_only) {
-    auto t0 = std::chrono::steady_clock::now();
-    diffusion::RecordingNoise rec(noise, *record);
-    InpaintEEps copy_model(base, in.full_guidance, in.copy_text, cfg_on);
-    diffusion::SampleOptions so;
-    so.run = "copy";
-    so.progress = progress;
-    so.progress_stage = "copy pass";
-    so.on_denoise = opt.on_copy_denoise;
-    so.after_step = [&](int i, float* x) { trajectory[size_t(i)].assign(x, x + sz); };
-    auto r = diffusion::sample_stage(copy_model, rec, cfg, so);
-    res.base_calls += r.denoiser_calls;
-    res.copy_base = r.den;
-    unscale_channels(res.copy_base, n);
-    res.seconds_copy = seconds_since(t0);
+  CopyPass local;
+  if (opt.mode != EditMode::inpaint_only && !copy) {
+    local = run_copy_pass(base, in.full_guidance, in.copy_text, opt, noise, progress);
+    copy = &local;
   }
+  if (copy) {
+    if (copy->steps != steps || copy->points != n || copy->trajectory.size() != size_t(steps) || !copy->noise)
+      throw Error("copy pass", "was run with " + std::to_string(copy->steps) + " steps on " +
+                                   std::to_string(copy->points) + " points; this edit has " + std::to_string(steps) +
+                                   " steps on " + std::to_string(n));
+    // The copy's calls and time count as this edit's, whether it ran here or was reused.
+    res.base_calls += copy->calls;
+    res.copy_base = copy->base;
+    res.seconds_copy = copy->seconds;
+    res.copy_reused = copy != &local;
+  }
+  const std::shared_ptr<NoiseRecord> record = copy ? copy->noise : std::make_shared<NoiseRecord>();
+  static const std::vector<std::vector<float>> no_trajectory;
+  const std::vector<std::vector<float>>& trajectory = copy ? copy->trajectory : no_trajectory;
 
   // ---- edit pass
   auto t1 = std::chrono::steady_clock::now();
@@ -236,7 +270,7 @@ EditResult run_edit(const EditModels& models, const EditInputs& in, const EditOp
     res.base = hs.den();
   }
   unscale_channels(res.base, n);
-  if (opt.keep_copy_trajectory) res.copy_trajectory = std::move(trajectory);
+  if (opt.keep_copy_trajectory) res.copy_trajectory = trajectory;
   res.seconds_edit = seconds_since(t1);
 
   // ---- upsampling

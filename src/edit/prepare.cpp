@@ -3,7 +3,6 @@
 #include <algorithm>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/edit/pipeline.hpp"
 #include "blendedpc/io/fps.hpp"
 #include "blendedpc/io/npy.hpp"
 
@@ -38,7 +37,7 @@ io::Coords Prepared::to_source(const io::Coords& pointe) const {
 }
 
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
-                       int64_t start_second) {
+                       int64_t start_second, const io::Normalization* fixed) {
   Prepared p;
   p.frame = frame;
   p.source_points = cloud.size();
@@ -46,7 +45,10 @@ Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_poin
     throw InputError("input", "has " + std::to_string(cloud.size()) + " points; the model needs at least " +
                                   std::to_string(n_points) + " (sample a mesh with more points)");
   io::Coords c = cloud.coords;
-  if (frame != InputFrame::shapetalk_npz) {
+  if (frame != InputFrame::shapetalk_npz && fixed) {
+    p.norm = *fixed;
+    c = p.norm.apply(c);
+  } else if (frame != InputFrame::shapetalk_npz) {
     // ShapeTalk-like scale: bbox centre at the origin, largest radius kShapeTalkRadius.
     io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
     p.norm.center = u.center;

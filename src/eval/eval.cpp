@@ -3,10 +3,13 @@
 
 #include <chrono>
 #include <map>
+#include <optional>
 #include <set>
+#include <algorithm>
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/eval/row_metrics.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
@@ -116,12 +119,13 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
   // Finished rows (the last line of a row wins: a retried row supersedes).
   std::map<std::string, std::string> status;
   for (auto& j : log.existing()) status[j["row_id"].get<std::string>()] = j.value("status", "");
-  // Leftovers of a killed run: temp edits and the pipeline's staging folders.
+  // Leftovers of a killed run: the staging folders of edits/ (".<row>.partial-<pid>", ours only).
   std::error_code ec;
-  fs::remove_all(opt.out_dir / ".tmp", ec);
   if (fs::is_directory(opt.out_dir / "edits"))
-    for (auto& e : fs::directory_iterator(opt.out_dir / "edits"))
-      if (e.path().filename().string().find(".partial-") != std::string::npos) fs::remove_all(e.path(), ec);
+    for (auto& e : fs::directory_iterator(opt.out_dir / "edits")) {
+      const std::string name = e.path().filename().string();
+      if (name.size() > 1 && name[0] == '.' && name.find(".partial-") != std::string::npos) fs::remove_all(e.path(), ec);
+    }
 
   EvalProgress prog;
   prog.total = sum.in_shard;
@@ -142,9 +146,17 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
       opt.shard.str() + ", " + std::to_string(prog.resumed) + " already done, " + std::to_string(todo.size()) + " to run");
   if (progress) progress(prog);
 
+  // Rows of one source shape run one after another, so they share its copy pass.
+  std::stable_sort(todo.begin(), todo.end(),
+                   [](const PlannedRow* a, const PlannedRow* b) { return a->row.source_uid < b->row.source_uid; });
+  edit::SessionOptions so;
+  so.models_dir = opt.edit.models_dir;
+  edit::EditSession session(so);
   RowMetrics metrics(opt.edit.models_dir);
   const auto t_loop = std::chrono::steady_clock::now();
   int64_t ran = 0;
+  std::string shape_uid;
+  std::optional<edit::PreparedShape> shape;
   for (const PlannedRow* p : todo) {
     const ShapeTalkRow& row = p->row;
     const auto t_row = std::chrono::steady_clock::now();
@@ -162,45 +174,59 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
     j["csv_part"] = cp.part;
     j["csv_part_column"] = cp.column;
     j["shard"] = opt.shard.str();
-    const fs::path edit_dir = (opt.keep_outputs ? opt.out_dir / "edits" : opt.out_dir / ".tmp") / row.row_id;
     std::string stage = "input";
     Json seconds;
     try {
-      const fs::path shape = shape_path(opt.shapetalk_dir, row.source_uid);
-      j["source_file"] = shape.string();
+      const fs::path shape_file = shape_path(opt.shapetalk_dir, row.source_uid);
+      j["source_file"] = shape_file.string();
+      auto t0 = std::chrono::steady_clock::now();
+      if (!shape || shape_uid != row.source_uid || shape->category != segment::find_category(row.source_class).name) {
+        shape.reset();
+        shape_uid = row.source_uid;
+        shape.emplace(session.prepare(edit::read_input_shape(shape_file, {}), opt.edit.seed, row.source_class));
+      }
+      seconds["read"] = since(t0);
       stage = "part";
-      const segment::PartChoice choice = segment::resolve_part(row.source_class, row.prompt, cp.part);
-      j["part"] = choice.part;
-      j["part_source"] = cp.part.empty() ? "prompt" : cp.column;
       const std::string sentence = row.utterance_spelled.empty() ? row.prompt : row.utterance_spelled;
       const std::string descriptive = metrics::descriptive_prompt_for_row(row.utterance_llama3, sentence, row.source_class);
       j["descriptive_prompt"] = descriptive;
 
       stage = "edit";
-      edit::PipelineOptions po = opt.edit;
-      po.input = shape;
-      po.prompt = row.prompt;
-      po.category = row.source_class;
-      po.part = choice.part;
-      po.out_dir = edit_dir;
-      auto t0 = std::chrono::steady_clock::now();
-      edit::PipelineSummary es = edit::run_pipeline(po);
+      edit::EditRequest req;
+      req.prompt = row.prompt;
+      req.copy_prompt = opt.edit.copy_prompt;
+      if (!cp.part.empty()) req.parts = {cp.part};
+      req.seed = opt.edit.seed;
+      req.postprocess = opt.edit.postprocess;
+      req.edit = opt.edit.edit;
+      t0 = std::chrono::steady_clock::now();
+      edit::EditOutcome r = session.run(*shape, req);
       seconds["edit"] = since(t0);
-      j["points_edited"] = es.points_masked;
-      j["points"] = es.points_total;
-      if (opt.keep_outputs) j["outputs"] = edit_dir.string();
+      std::string parts;
+      for (auto& x : r.parts) parts += (parts.empty() ? "" : ",") + x;
+      j["part"] = parts;
+      j["part_source"] = cp.part.empty() ? "prompt" : cp.column;
+      j["points_edited"] = int64_t(r.part_indices.size());
+      j["points"] = int64_t(shape->prep.model_indices.size());
+      j["points_output"] = int64_t(r.result.samples.size() / 6);
+      j["copy_pass"] = r.result.copy_reused ? "reused" : "ran";
+      if (!r.upsample_note.empty()) j["upsample_note"] = r.upsample_note;
+      if (opt.keep_outputs) {
+        const fs::path edit_dir = opt.out_dir / "edits" / row.row_id;
+        edit::OutputOptions wo;
+        wo.overwrite = true;  // a retried row replaces its own earlier folder
+        edit::write_edit_outputs(edit_dir, *shape, req, r, session, wo);
+        j["outputs"] = edit_dir.string();
+      }
 
       stage = "metrics";
-      t0 = std::chrono::steady_clock::now();
-      const io::PointCloud source = io::read_point_cloud(shape);
-      const io::PointCloud edited = io::read_point_cloud(edit_dir / "output.ply");
-      seconds["read"] = since(t0);
+      const io::PointCloud edited = r.output(*shape);
       RowMetricInputs mi;
       mi.category = row.source_class;
-      mi.part = choice.part;
+      mi.parts = r.parts;
       mi.sentence = sentence;
       mi.descriptive = descriptive;
-      mi.source = &source.coords;
+      mi.source = &shape->cloud.coords;
       mi.edited = &edited.coords;
       mi.seed = opt.edit.seed;
       RowMetricValues mv = metrics.compute(mi);
@@ -211,22 +237,33 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
       j["status"] = "failed";
       j["stage"] = stage;
       j["error"] = e.what();
+      if (stage == "input") shape.reset();
     }
-    if (!opt.keep_outputs) fs::remove_all(edit_dir, ec);
     seconds["total"] = since(t_row);
     j["seconds"] = seconds;
     log.append(j);  // durable before the next row starts
 
     ++ran;
     ++prog.done;
-    if (j["status"] != "ok") ++prog.failed;
+    if (j["status"] != "ok") {
+      ++prog.failed;
+      ++sum.failed_now;
+    }
     prog.elapsed = since(t_start);
     prog.eta = since(t_loop) / double(ran) * double(int64_t(todo.size()) - ran);
     prog.row_id = row.row_id;
     prog.status = j["status"].get<std::string>();
     if (progress) progress(prog);
   }
-  fs::remove_all(opt.out_dir / ".tmp", ec);
+  sum.session = session.counters();
+  write_text_atomically(opt.out_dir / "last-run.json",
+                        Json{{"rows_run", ran}, {"failed", sum.failed_now}, {"seconds", since(t_start)},
+                             {"model_loads", sum.session.model_loads}, {"copy_passes_run", sum.session.copy_passes_run},
+                             {"copy_passes_reused", sum.session.copy_passes_reused}}
+                                .dump(2) + "\n");
+  say("eval: " + std::to_string(sum.session.model_loads) + " model loads, " +
+      std::to_string(sum.session.copy_passes_run) + " copy passes run, " +
+      std::to_string(sum.session.copy_passes_reused) + " reused");
 
   sum.ran = ran;
   sum.failed = prog.failed;

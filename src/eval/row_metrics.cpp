@@ -93,7 +93,13 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
   r.seconds["gd"] = since(t0);
 
   const segment::Category& cat = segment::find_category(in.category);
-  const int part_label = cat.label_of(in.part);
+  std::vector<int> part_labels;
+  std::string part_names, unknown;
+  for (auto& p : in.parts) {
+    part_names += (part_names.empty() ? "'" : ", '") + p + "'";
+    if (cat.label_of(p) < 0) unknown = p;
+    part_labels.push_back(cat.label_of(p));
+  }
 
   // The paper's l-GD.
   {
@@ -102,16 +108,18 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
     });
     if (!s.value) {
       r.skipped["lgd"] = "no part segmenter: " + s.why_not;
-    } else if (part_label < 0) {
-      r.skipped["lgd"] = "part '" + in.part + "' is not in the " + cat.name + " table";
+    } else if (part_labels.empty()) {
+      r.skipped["lgd"] = "no edited part";
+    } else if (!unknown.empty()) {
+      r.skipped["lgd"] = "part '" + unknown + "' is not in the " + cat.name + " table";
     } else {
       t0 = std::chrono::steady_clock::now();
-      auto res = metrics::paper_lgd(*s.value, cat.name, {part_label}, src, out);
+      auto res = metrics::paper_lgd(*s.value, cat.name, part_labels, src, out);
       r.seconds["lgd"] = since(t0);
       if (std::isfinite(res.outside.chamfer))
         r.values["lgd"] = res.outside.chamfer * 1000.0;
       else
-        r.skipped["lgd"] = "every point of the source or of the edit was segmented as '" + in.part + "'";
+        r.skipped["lgd"] = "every point of the source or of the edit was segmented as " + part_names;
     }
   }
 

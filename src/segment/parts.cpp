@@ -362,4 +362,31 @@ std::vector<int> changeit3d_referred_parts(const std::string& shape_class,
   return out;
 }
 
+std::string category_named_by_path(const std::filesystem::path& p, const std::vector<std::string>& names) {
+  std::string found;
+  bool ambiguous = false;
+  auto match = [&](std::string w) {
+    for (auto& ch : w) ch = char(std::tolower((unsigned char)ch));
+    for (auto& name : names) {
+      std::string n = name;
+      for (auto& ch : n) ch = char(std::tolower((unsigned char)ch));
+      if (w == n || w == n + "s") {
+        if (found.empty()) found = name;
+        else if (found != name) ambiguous = true;
+      }
+    }
+  };
+  for (auto& e : p.parent_path()) match(e.string());
+  std::string word;
+  for (unsigned char c : p.filename().string() + " ") {
+    if (std::isalpha(c)) {
+      word += char(c);
+    } else if (!word.empty()) {
+      match(word);
+      word.clear();
+    }
+  }
+  return ambiguous ? "" : found;
+}
+
 }  // namespace bpc::segment

@@ -11,55 +11,14 @@
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/render/png.hpp"
 #include "testing/testing.hpp"
+#include "cli_helpers.hpp"
 
 namespace fs = std::filesystem;
 using bpc::testing::run_command;
 
+using namespace bpc::testing::cli;
+
 namespace {
-
-std::string bin() { return bpc::testing::blendedpc_bin().string(); }
-fs::path tiny_tool() { return fs::path(BLENDEDPC_TEST_BINARY_DIR) / "tools/make-tiny-weights/make-tiny-weights"; }
-
-// Tiny models, generated once per test binary run.
-const fs::path& tiny_models() {
-  static fs::path dir = [] {
-    fs::path d = fs::path(BLENDEDPC_TEST_BINARY_DIR) / "test-scratch" / "tiny-models";
-    std::string out;
-    int rc = run_command(tiny_tool().string() + " --out " + d.string(), &out);
-    if (rc != 0) throw std::runtime_error("make-tiny-weights failed: " + out);
-    return d;
-  }();
-  return dir;
-}
-
-// A chair the project generates: seat slab, four legs, a back, Y up, with
-// ShapeNet-part labels of BlendedPC's table (back 0, seat 1, leg 2).
-void write_generated_chair(const fs::path& ply, const fs::path& labels_txt, int n = 6000) {
-  std::mt19937 g(7);
-  std::uniform_real_distribution<float> u(0.f, 1.f);
-  struct Box { float x0, x1, y0, y1, z0, z1; int label; };
-  std::vector<Box> boxes = {
-      {-0.25f, 0.25f, 0.40f, 0.46f, -0.25f, 0.25f, 1},                      // seat
-      {-0.25f, 0.25f, 0.46f, 1.00f, -0.25f, -0.20f, 0},                     // back
-      {-0.25f, -0.20f, 0.f, 0.40f, -0.25f, -0.20f, 2}, {0.20f, 0.25f, 0.f, 0.40f, -0.25f, -0.20f, 2},
-      {-0.25f, -0.20f, 0.f, 0.40f, 0.20f, 0.25f, 2},   {0.20f, 0.25f, 0.f, 0.40f, 0.20f, 0.25f, 2}};
-  std::ofstream f(ply), l(labels_txt);
-  f << "ply\nformat ascii 1.0\nelement vertex " << n << "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
-  for (int i = 0; i < n; ++i) {
-    const Box& b = boxes[size_t(i) % boxes.size()];
-    f << b.x0 + u(g) * (b.x1 - b.x0) << " " << b.y0 + u(g) * (b.y1 - b.y0) << " " << b.z0 + u(g) * (b.z1 - b.z0) << "\n";
-    l << b.label << "\n";
-  }
-}
-
-fs::path sweethome_chair() {
-  return bpc::testing::realdata_dir() / "sweethome3d/chairs/BlendSwap-CC-0__chair2/chair2.obj";
-}
-
-std::string edit_cmd(const fs::path& in, const fs::path& out, const std::string& extra) {
-  return bin() + " edit --quiet --in " + in.string() + " --category chair --prompt 'shorter legs' --models " +
-         tiny_models().string() + " --out " + out.string() + " " + extra;
-}
 
 double bbox_diag(const bpc::io::PointCloud& pc) {
   Eigen::Vector3f lo = pc.coords.colwise().minCoeff(), hi = pc.coords.colwise().maxCoeff();
@@ -219,22 +178,22 @@ TEST(EditCli, BadInputGivesClearErrorsAndExitTwo) {
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("inpaint-e-chair.safetensors"), std::string::npos) << out;
   EXPECT_NE(out.find("get-models"), std::string::npos) << out;
-  // A folder without an upsampler (the bundled demo model's) says how to run without one.
-  fs::create_directories(dir / "noup");
-  for (const auto& e : fs::directory_iterator(tiny_models()))
-    if (e.path().filename() != "upsampler.safetensors") fs::copy_file(e.path(), dir / "noup" / e.path().filename());
+  // --upsample asks for the upsampler: a folder without one is then an error naming it.
+  const fs::path noup = models_without(dir / "noup", {"upsampler.safetensors"});
   rc = run_command(bin() + " edit --quiet --in " + (dir / "chair.ply").string() +
                        " --category chair --part leg --labels " + (dir / "labels.txt").string() +
-                       " --prompt legs --models " + (dir / "noup").string() + " --out " + (dir / "out").string(),
+                       " --prompt legs --upsample --models " + noup.string() + " --out " + (dir / "out").string(),
                    &out);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("upsampler.safetensors"), std::string::npos) << out;
-  EXPECT_NE(out.find("or pass --no-upsample"), std::string::npos) << out;
-  // No category and a path that names none.
-  rc = run_command(bin() + " edit --quiet --in " + (dir / "chair.ply").string() + " --prompt legs --models " +
-                       tiny_models().string(), &out);
+  // No category, a path that names none and no classifier.
+  fs::copy_file(dir / "chair.ply", dir / "shape.ply");
+  const fs::path nocls = models_without(dir / "nocls", {"pointnet-cls-shapetalk.safetensors"});
+  rc = run_command(bin() + " edit --quiet --in " + (dir / "shape.ply").string() + " --prompt legs --models " +
+                       nocls.string(), &out);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("--category"), std::string::npos) << out;
+  EXPECT_NE(out.find("shape classifier"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(dir / "out"));
 }
 

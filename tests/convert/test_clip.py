@@ -63,7 +63,10 @@ def main():
         print("  (no fixtures: synthetic merges, tokenizer cases skipped)")
         letters = "abcdefghij"
         merges = ["%s %s" % (a, b) for a in letters for b in letters][:60]
-        gz = os.path.join(d, "bpe_simple_vocab_16e6.txt.gz")
+        # In a folder of its own: beside the checkpoint the converter would find it
+        # unasked, and the "no merges" refusal below would not be tested.
+        os.makedirs(os.path.join(d, "merges"), exist_ok=True)
+        gz = os.path.join(d, "merges", "bpe_simple_vocab_16e6.txt.gz")
         with gzip.open(gz, "wt", encoding="utf-8") as f:
             f.write("\"bpe_simple_vocab_16e6.txt#version: 0.2\n" + "\n".join(merges) + "\n")
         vocab = 512 + len(merges) + 2

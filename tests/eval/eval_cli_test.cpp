@@ -99,6 +99,16 @@ std::string eval_cmd(const std::vector<fs::path>& csvs, const fs::path& shapetal
 
 std::vector<Json> lines(const fs::path& dir) { return fs::exists(dir / kResultsFile) ? read_results(dir) : std::vector<Json>{}; }
 
+// eval's exit status: 0 when every row of the shard is ok, 1 when any failed
+// (after recording every row), so a batch scheduler sees the failure.
+int expected_rc(const fs::path& run) {
+  std::map<std::string, std::string> last;
+  for (auto& j : lines(run)) last[j["row_id"].get<std::string>()] = j["status"].get<std::string>();
+  for (auto& [id, st] : last)
+    if (st != "ok") return 1;
+  return 0;
+}
+
 std::string report(const std::vector<fs::path>& dirs, const fs::path& out) {
   std::string cmd = bin() + " eval --report";
   for (auto& d : dirs) cmd += " " + d.string();
@@ -173,7 +183,7 @@ const Reference& reference() {
     x.run = x.root / "ref";
     std::string o;
     int rc = run_command(eval_cmd(x.csvs, x.shapetalk, x.run, ref_args()), &o);
-    if (rc != 0) throw std::runtime_error("reference eval failed: " + o);
+    if (rc != expected_rc(x.run)) throw std::runtime_error("reference eval failed: " + o);
     x.report_text = report({x.run}, x.root / "ref-report");
     static fs::path cleanup = x.root;
     std::atexit([] {
@@ -203,7 +213,8 @@ TEST(EvalCli, RealRowsWithTheThreeFixtureShapesGiveAReportAndAbsentShapesFailCle
   auto t0 = std::chrono::steady_clock::now();
   int rc = run_command(eval_cmd(real_csvs(), d / "shapetalk", d / "run", "--keep-outputs"), &out);
   double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_EQ(rc, 0) << out;
+  ASSERT_EQ(rc, 1) << out;  // the rows whose shapes are absent failed
+  EXPECT_NE(out.find("rows failed"), std::string::npos) << out;
   auto res = lines(d / "run");
   ASSERT_EQ(res.size(), rows.size());
   std::set<std::string> linked_uids;  // rows of other utterances may share a linked shape
@@ -235,6 +246,13 @@ TEST(EvalCli, RealRowsWithTheThreeFixtureShapesGiveAReportAndAbsentShapesFailCle
   }
   EXPECT_GE(ok, 3) << "at least one edit per class expected";
   std::printf("[ cost   ] 52 real rows, %d edited: %.2f s\n", ok, secs);
+  // One session for the run: each model file loaded once, one copy pass per distinct prepared shape.
+  auto stats = nlohmann::json::parse(bpc::read_file_text(d / "run" / "last-run.json"));
+  std::set<std::string> files;
+  for (auto& j : res)
+    if (j["status"] == "ok" || j["stage"] != "input") files.insert(fs::canonical(j["source_file"].get<std::string>()).string());
+  EXPECT_LE(stats["copy_passes_run"].get<int>(), int(files.size())) << stats.dump();
+  EXPECT_LE(stats["model_loads"].get<int>(), 12) << stats.dump();
   for (auto& j : res)
     if (j["status"] != "ok" && j["stage"] != "input") std::printf("[ failed ] %s: %s\n", j["row_id"].get<std::string>().c_str(), j["error"].get<std::string>().c_str());
   std::string rep = report({d / "run"}, d / "report");
@@ -275,7 +293,7 @@ TEST(EvalCli, KilledRunResumesWithoutLosingOrDuplicatingRows) {
   std::printf("[ resume ] killed after %zu of %zu rows\n", before, ref.ids.size());
 
   std::string out;
-  ASSERT_EQ(run_command(eval_cmd(ref.csvs, ref.shapetalk, run, ref_args()), &out), 0) << out;
+  ASSERT_EQ(run_command(eval_cmd(ref.csvs, ref.shapetalk, run, ref_args()), &out), expected_rc(run)) << out;
   EXPECT_NE(out.find("(" + std::to_string(before) + " resumed"), std::string::npos) << out;
   auto res = lines(run);
   std::set<std::string> ids;
@@ -285,7 +303,7 @@ TEST(EvalCli, KilledRunResumesWithoutLosingOrDuplicatingRows) {
   expect_reports_close(report({run}, ref.root / "killed-report"), ref.report_text, 1e-9);  // runs are bit-reproducible: only the report's printed rounding remains
 
   // A third start has nothing left to do.
-  ASSERT_EQ(run_command(eval_cmd(ref.csvs, ref.shapetalk, run, ref_args()), &out), 0) << out;
+  ASSERT_EQ(run_command(eval_cmd(ref.csvs, ref.shapetalk, run, ref_args()), &out), expected_rc(run)) << out;
   EXPECT_NE(out.find(", 0 run now)"), std::string::npos) << out;
   EXPECT_EQ(lines(run).size(), ref.ids.size());
 }
@@ -300,7 +318,9 @@ TEST(EvalCli, ShardsMergeIntoTheUnshardedReport) {
     fs::path run = ref.root / ("shard-" + std::to_string(k));
     fs::remove_all(run);
     std::string out;
-    ASSERT_EQ(run_command(eval_cmd(ref.csvs, ref.shapetalk, run, ref_args() + " --shard " + std::to_string(k) + "/3"), &out), 0) << out;
+    const fs::path shard_run = run;
+    int rc = run_command(eval_cmd(ref.csvs, ref.shapetalk, run, ref_args() + " --shard " + std::to_string(k) + "/3"), &out);
+    ASSERT_EQ(rc, expected_rc(shard_run)) << out;
     auto res = lines(run);
     for (auto& j : res) EXPECT_EQ(j["index"].get<int64_t>() % 3, k);
     total += res.size();

@@ -33,7 +33,7 @@ for name, kind in sorted(want.items()):
 PY
 "$py" scripts/train/check_cpp.py --models "$models" --bpc-forward "$bpc_forward" --blendedpc "$blendedpc" \
   --edit-steps 8
-chair=../shared/realdata/sweethome3d/chairs/BlendSwap-CC-0__chair2/chair2.obj
+chair="${BLENDEDPC_REALDATA:-../shared/realdata}"/sweethome3d/chairs/BlendSwap-CC-0__chair2/chair2.obj
 if [ ! -f "$chair" ]; then
   echo "note: $chair absent (../shared/realdata): the default-models edit of a real chair is not run"
   exit 0

@@ -33,8 +33,6 @@ void register_eval(CLI::App& app, Context& ctx);
 void register_render(CLI::App& app, Context& ctx);
 void register_info(CLI::App& app, Context& ctx);
 void register_bench(CLI::App& app, Context& ctx);
-
-// For subcommands whose module does not exist yet: says so, exit 1.
-std::function<int()> not_built(const std::string& name, const std::string& issue);
+void register_upsample(CLI::App& app, Context& ctx);
 
 }  // namespace bpc::cli

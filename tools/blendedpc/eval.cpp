@@ -83,7 +83,14 @@ int run_eval_cli(EvalCliOptions& o, const Context& ctx) {
   std::printf("eval: shard %s: %lld rows (%lld resumed, %lld run now): %lld ok, %lld failed, %.1f s\n",
               e.shard.str().c_str(), (long long)s.in_shard, (long long)s.resumed, (long long)s.ran, (long long)s.ok,
               (long long)s.failed, s.seconds);
+  std::printf("eval: %d model loads, %d copy passes run, %d reused\n", s.session.model_loads,
+              s.session.copy_passes_run, s.session.copy_passes_reused);
   std::printf("results: %s\n", s.results.string().c_str());
+  if (s.failed > 0) {
+    print_error(std::to_string(s.failed) + " of " + std::to_string(s.in_shard) +
+                " rows failed (status \"failed\" in results.jsonl; --retry-failed runs them again)");
+    return 1;
+  }
   return 0;
 }
 
@@ -117,7 +124,9 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->add_option("--guidance", p.edit.guidance_scale, "Classifier-free guidance scale")->capture_default_str();
   sub->add_option("--seed", p.seed, "Seed of the FPS starts and the noise (every row)")->capture_default_str();
   sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")->capture_default_str();
-  sub->add_flag("--postprocess", p.postprocess, "Snap kept output points to their nearest input point");
+  sub->add_flag("--postprocess", p.postprocess,
+                "The official run_inference.py post-process (re-segment the output, snap the points outside the part "
+                "to their nearest input point)");
   sub->add_option("--copy-prompt", p.copy_prompt, "Prompt of the reconstruction pass")->capture_default_str();
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [&ctx, o] { return run_eval_cli(*o, ctx); }; });

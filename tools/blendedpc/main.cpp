@@ -33,13 +33,6 @@ void add_common_flags(CLI::App* sub, Context& ctx) {
 
 void print_error(const std::string& msg) { std::fprintf(stderr, "blendedpc: error: %s\n", msg.c_str()); }
 
-std::function<int()> not_built(const std::string& name, const std::string& issue) {
-  return [name, issue] {
-    print_error("'" + name + "' is not built yet (" + issue + ")");
-    return 1;
-  };
-}
-
 }  // namespace bpc::cli
 
 int main(int argc, char** argv) {
@@ -58,6 +51,7 @@ int main(int argc, char** argv) {
   register_render(app, ctx);
   register_info(app, ctx);
   register_bench(app, ctx);
+  register_upsample(app, ctx);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -37,6 +37,7 @@
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/class_distortion.hpp"
+#include "blendedpc/io/point_values.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
 #include "blendedpc/metrics/fpd.hpp"
 #include "blendedpc/metrics/lgd.hpp"
@@ -67,36 +68,23 @@ io::Coords to_shapetalk(const io::Coords& c, const std::string& frame, const std
   throw InputError(what, "frame '" + frame + "', expected shapetalk or pointe");
 }
 
-// The ShapeTalk class named by a path component (".../chair/ShapeNet/<uid>.npz"), or "".
+// The ShapeTalk class a path names (segment::category_named_by_path), or "".
 std::string category_from_path(const std::filesystem::path& p) {
-  for (const auto& part : p)
-    for (const auto& c : metrics::shapetalk_classes())
-      if (part.string() == c) return c;
-  return "";
+  return segment::category_named_by_path(p, metrics::shapetalk_classes());
 }
 
+// --mask: 0/1 per source point (io::read_point_values, the reader of edit --mask).
 std::vector<int> read_mask(const std::filesystem::path& path, int64_t n) {
-  std::vector<double> v;
-  if (path.extension() == ".npy") {
-    auto bytes = read_file_bytes(path);
-    v = io::parse_npy(bytes, path.string()).values;
-  } else {
-    std::ifstream f(path);
-    if (!f) throw InputError(path.string(), "cannot open the mask file");
-    std::string tok;
-    while (f >> tok) {
-      try {
-        v.push_back(std::stod(tok));
-      } catch (...) {
-        throw InputError(path.string(), "mask value '" + tok + "' is not a number (expected 0/1 per point)");
-      }
-    }
-  }
+  std::vector<int64_t> v = io::read_point_values(path, "0/1 mask value");
   if (static_cast<int64_t>(v.size()) != n)
     throw InputError(path.string(), "mask has " + std::to_string(v.size()) + " values, expected one per source point (" +
                                         std::to_string(n) + ")");
   std::vector<int> m(v.size());
-  for (size_t i = 0; i < v.size(); ++i) m[i] = v[i] != 0 ? 1 : 0;
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (v[i] != 0 && v[i] != 1)
+      throw InputError(path.string(), "value " + std::to_string(v[i]) + " is not 0 or 1 (1 = in the edited part)");
+    m[i] = int(v[i]);
+  }
   return m;
 }
 

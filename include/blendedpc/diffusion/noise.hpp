@@ -28,6 +28,10 @@
 #include <string>
 #include <vector>
 
+namespace bpc::weights {
+class SafeTensorsWriter;
+}
+
 namespace bpc::diffusion {
 
 struct NoiseRole {
@@ -103,6 +107,9 @@ class NoiseRecord {
   void save(const std::filesystem::path& noise_file) const;
   // The draw list in the fixture's fixture.json:draws format.
   nlohmann::json draws_json() const;
+  // Adds every draw with values to a writer (as save() does) and returns the
+  // draw list naming them, for files that carry draws beside other tensors.
+  nlohmann::json add_tensors(weights::SafeTensorsWriter& w, const std::string& subject) const;
 
   // The k-th draw (0-based) with this role, or null.
   const NoiseDraw* find(const NoiseRole& role, int occurrence = 0) const;
@@ -147,6 +154,20 @@ class RecordingNoise : public NoiseSource {
  private:
   NoiseSource& inner_;
   NoiseRecord& record_;
+};
+
+// A NoiseSource with an independent seeded stream per (run, stage), so that
+// e.g. upsampling the copy pass does not change the edit's draws.
+class StageSeededNoise : public NoiseSource {
+ public:
+  explicit StageSeededNoise(uint64_t seed) : seed_(seed) {}
+  void randn(float* out, size_t n, const NoiseRole& role) override;
+  void skip(size_t n, const NoiseRole& role) override;
+
+ private:
+  SeededNoise& stream(const NoiseRole& role);
+  uint64_t seed_;
+  std::vector<std::pair<std::string, std::unique_ptr<SeededNoise>>> streams_;
 };
 
 }  // namespace bpc::diffusion

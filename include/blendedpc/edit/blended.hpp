@@ -19,6 +19,7 @@
 // paper's "Inpaint-E only"); repaint (the RePaint-style baseline of the
 // supplementary: the edit region starts from fresh noise, the kept region
 // follows the copy trajectory at every step, with RePaint's jumps/resampling).
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -79,6 +80,7 @@ struct EditResult {
   std::vector<float> masked;        // the edit guidance [6, N]
   std::vector<std::vector<float>> copy_trajectory;  // keep_copy_trajectory: [steps][6, N] scaled
   int transition_step = 0;
+  bool copy_reused = false;  // the copy pass came from a cache (its calls and seconds are the original run's)
   int64_t base_calls = 0, upsampler_calls = 0;
   double seconds_copy = 0, seconds_edit = 0, seconds_upsample = 0;
 };
@@ -88,12 +90,32 @@ struct EditModels {
   model::Upsampler* upsampler = nullptr;  // required when upsampling
 };
 
+// The copy pass: everything the edit pass is pinned to and replays. It depends
+// only on the model, the full guidance, the copy prompt's vector, the guidance
+// scale, the step count and the noise, so one copy pass serves any number of
+// edit passes (prompts, t_r values, parts) on the same prepared shape.
+struct CopyPass {
+  int steps = 0, points = 0;
+  std::vector<std::vector<float>> trajectory;     // [steps][6, N] scaled: the state after each step
+  std::shared_ptr<diffusion::NoiseRecord> noise;  // its draws: run "copy", stage "base" (x_T, eps_i)
+  std::vector<float> base;                        // its last x0 prediction [6, N] unscaled
+  int64_t calls = 0;
+  double seconds = 0;
+};
+
+// Runs the copy pass (guidance = the full cloud, text = the copy prompt's vector).
+CopyPass run_copy_pass(model::InpaintE& base, std::span<const float> full_guidance, std::span<const float> copy_text,
+                       const EditOptions& opt, diffusion::NoiseSource& noise, const ProgressCallback& progress = {});
+
 // Runs the passes. Draws: run "copy" stage "base" (x_T, eps_i), run "edit"
 // stage "upsampler", and run "copy" stage "upsampler" when upsample_copy; the
 // repaint mode also draws run "repaint" stage "base". The edit pass replays the
 // copy's draws. Progress stages: "copy pass", "edit pass", "upsample".
+// `copy`: a copy pass of the same model, guidance, copy prompt, guidance scale,
+// steps and noise (EditSession's cache); null runs it here (not for inpaint-only).
 EditResult run_edit(const EditModels& models, const EditInputs& in, const EditOptions& opt,
-                    diffusion::NoiseSource& noise, const ProgressCallback& progress = {});
+                    diffusion::NoiseSource& noise, const ProgressCallback& progress = {},
+                    const CopyPass* copy = nullptr);
 
 // point_e output_to_point_clouds: coords = the xyz channels (not clamped),
 // RGB = clamp(v, 0, 255) rounded half to even / 255. Input [6, n] unscaled.

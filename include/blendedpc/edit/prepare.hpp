@@ -37,8 +37,14 @@ struct Prepared {
 };
 
 // start_first / start_second: FPS start indices (upstream draws them with
-// random.randrange; pass recorded ones to reproduce a run).
+// random.randrange; pass recorded ones to reproduce a run). `fixed`: use this
+// normalisation instead of computing one (an earlier edit's, so a chained edit
+// keeps the original frame and scale); ignored for ShapeTalk NPZ frames.
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
-                       int64_t start_second);
+                       int64_t start_second, const io::Normalization* fixed = nullptr);
+
+// ShapeTalk's radius: the scale every non-ShapeTalk input is brought to
+// (ShapeTalk clouds lie in a sphere of radius ~0.37-0.42).
+inline constexpr float kShapeTalkRadius = 0.4f;
 
 }  // namespace bpc::edit

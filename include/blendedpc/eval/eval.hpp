@@ -4,10 +4,10 @@
 // For each selected row of this shard (shapetalk.hpp), in selection order:
 //   1. the source cloud (shape_path), the part (the CSV's part column when it
 //      names one, else the prompt: segment::resolve_part);
-//   2. the edit (edit::run_pipeline, its part given explicitly) into
-//      <out>/edits/<row_id>/ with keep_outputs, else <out>/.tmp/<row_id>/
-//      (removed after the row);
-//   3. the metrics (row_metrics.hpp) of the source vs edit/output.ply;
+//   2. the edit on one edit::EditSession for the whole run (models loaded
+//      once; rows of one source shape run one after another and share its copy
+//      pass), written to <out>/edits/<row_id>/ only with keep_outputs;
+//   3. the metrics (row_metrics.hpp) of the source vs the edited cloud, in memory;
 //   4. one JSON line appended to <out>/results.jsonl and fsync'ed (results.hpp).
 // A row that fails (missing file, no part found, a model error) is recorded
 // with status "failed", the stage and the error, and the run goes on.
@@ -26,11 +26,20 @@
 #include <string>
 #include <vector>
 
-#include "blendedpc/edit/pipeline.hpp"
+#include "blendedpc/edit/session.hpp"
 #include "blendedpc/eval/results.hpp"
 #include "blendedpc/eval/shapetalk.hpp"
 
 namespace bpc::eval {
+
+// The edit options every row shares.
+struct EvalEditOptions {
+  std::filesystem::path models_dir;
+  std::string copy_prompt = "COPY";
+  uint64_t seed = 0;
+  bool postprocess = false;
+  edit::EditOptions edit;
+};
 
 struct EvalOptions {
   std::vector<std::filesystem::path> csv_files;
@@ -42,9 +51,7 @@ struct EvalOptions {
   int64_t limit = -1;
   bool keep_outputs = false;
   bool retry_failed = false;
-  // models_dir, seed, copy_prompt, postprocess and the edit options; input,
-  // prompt, category, part and out_dir are set per row.
-  edit::PipelineOptions edit;
+  EvalEditOptions edit;
 };
 
 struct EvalProgress {
@@ -65,6 +72,8 @@ struct EvalSummary {
   int64_t resumed = 0;   // already finished at start
   int64_t ran = 0;       // evaluated by this run
   int64_t ok = 0, failed = 0;  // over the whole shard (results.jsonl)
+  int64_t failed_now = 0;      // failed among the rows run now
+  edit::SessionCounters session;  // model loads and copy passes of this run
   double seconds = 0;
   std::filesystem::path results;
 };

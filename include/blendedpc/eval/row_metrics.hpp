@@ -4,7 +4,7 @@
 // absent, or that is undefined for the row, is skipped with a reason (as
 // `blendedpc metrics` reports them). Models are loaded once and kept.
 //
-// Both clouds are in the ShapeTalk frame, unnormalised (edit/pipeline.hpp maps
+// Both clouds are in the ShapeTalk frame, unnormalised (edit/session.hpp maps
 // its outputs back to the input's frame; spec §C.1: no normalisation before GD).
 // Every metric uses both clouds farthest-point-sampled to 2048 points
 // (metrics::fps_downsample, start from io::fps_start_index(N, seed)), as the
@@ -42,7 +42,7 @@ std::string metric_heading(const std::string& name);
 
 struct RowMetricInputs {
   std::string category;        // source_object_class (a BlendedPC category)
-  std::string part;            // the edited part (the category's part name)
+  std::vector<std::string> parts;  // the edited part(s) (the category's part names)
   std::string sentence;        // utterance_spelled (ChangeIt3D's referred parts)
   std::string descriptive;     // CLIP prompt (metrics::descriptive_prompt_for_row)
   const io::Coords* source = nullptr;  // ShapeTalk frame

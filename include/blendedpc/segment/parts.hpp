@@ -9,6 +9,7 @@
 //  * ChangeIt3D's exact "referred parts" rule used by l-GD (whitespace split,
 //    exact case-sensitive keyword match, no lemmatisation;
 //    changeit3d evaluation/semantic_part_based.py + in_out/datasets/shape_net_parts.py).
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,12 @@ struct Category {
   // "back, seat, leg, arm"
   std::string parts_list() const;
 };
+
+// The one of `names` that a path names: a directory component or a word of the
+// file name (letters only, case-insensitive) equal to a name or its plural with
+// "s": "chair.ply", "my-lamp_02.obj", ".../tables/x.ply", ShapeTalk's
+// ".../chair/ShapeNet/<id>.npz". "" when none, or when two different ones are named.
+std::string category_named_by_path(const std::filesystem::path& p, const std::vector<std::string>& names);
 
 // Every category BlendedPC knows, sofa included (in the spec's table order).
 const std::vector<Category>& all_categories();
