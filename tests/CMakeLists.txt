@@ -45,3 +45,25 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh AND TARGET ble
   set_tests_properties(slurm.EvalArrayMergeEqualsUnshardedReport PROPERTIES
                        LABELS "slurm" SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL ON)
 endif()
+
+# Documentation checks (label docs, tests/docs/check_docs.py, Python standard library
+# only): links and image paths of every tracked *.md, README / docs/cli.md against
+# `blendedpc <sub> --help`, no history of the work in documents, comments or file
+# names, no unreferenced image under docs/.
+find_program(BPC_DOCS_PYTHON NAMES python3 HINTS /usr/bin)
+if(BPC_DOCS_PYTHON)
+  foreach(check links cli history images)
+    add_test(NAME docs.${check}
+             COMMAND ${BPC_DOCS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_docs.py
+                     --source ${PROJECT_SOURCE_DIR} --blendedpc $<TARGET_FILE:blendedpc> --check ${check})
+    set_tests_properties(docs.${check} PROPERTIES LABELS "docs")
+  endforeach()
+endif()
+
+# bench --reference reads its file before any work: a missing or malformed file is bad input (exit 2).
+if(TARGET blendedpc)
+  add_test(NAME cli.BenchReferenceBadFileIsBadInput
+           COMMAND sh -c "printf '[1, 2]' > \"$1/bad-reference.json\"; \"$0\" bench --reference \"$1/no-such-reference.json\" 2>\"$1/e1\"; a=$?; \"$0\" bench --reference \"$1/bad-reference.json\" 2>\"$1/e2\"; b=$?; cat \"$1/e1\" \"$1/e2\"; test $a -eq 2 && test $b -eq 2 && grep -q 'no-such-reference.json: cannot open' \"$1/e1\" && grep -q 'bad-reference.json: expected a JSON object' \"$1/e2\""
+                   $<TARGET_FILE:blendedpc> ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(cli.BenchReferenceBadFileIsBadInput PROPERTIES LABELS "cli;docs")
+endif()

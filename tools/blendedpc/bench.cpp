@@ -43,7 +43,40 @@ struct BenchOptions {
   bool skip_upsampler = false;
   bool deviation = false;  // run each fast knob on a mid-size model and measure its deviation
   int dev_width = 256, dev_layers = 4, dev_heads = 4;
+  std::string reference;  // --reference FILE.json: figures to compare with (bench --json keys)
 };
+
+// Reference figures the user passes (--reference FILE.json): any of the
+// numeric keys that bench --json writes (e.g. the official code's times
+// measured on the same machine), and an optional "label". Nothing is built in.
+struct Reference {
+  std::string label;
+  nlohmann::json values = nlohmann::json::object();
+  bool has(const char* key) const { return values.contains(key) && values[key].is_number(); }
+  double get(const char* key) const { return values[key].get<double>(); }
+  // "; reference LABEL R s (2.50x)" when the reference has key, else "".
+  std::string vs(const char* key, double ours) const {
+    if (!has(key)) return "";
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "; reference %s %.3g s (%.2fx)", label.c_str(), get(key), get(key) / ours);
+    return buf;
+  }
+};
+
+Reference read_reference(const std::string& file) {
+  Reference r;
+  if (file.empty()) return r;
+  std::ifstream in(file);
+  if (!in) throw InputError(file, "cannot open the --reference file");
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object())
+    throw InputError(file, "expected a JSON object of bench figures (the keys of bench --json, e.g. \"edit_s\")");
+  r.label = j.contains("label") && j["label"].is_string() ? j["label"].get<std::string>() : "(" + file + ")";
+  for (auto& [k, v] : j.items())
+    if (v.is_number()) r.values[k] = v;
+  if (r.values.empty()) throw InputError(file, "no numeric bench figure (e.g. \"edit_s\": 3960) in the --reference file");
+  return r;
+}
 
 // Max relative deviation of b from a: max|a - b| / max|a|.
 double rel_dev(const std::vector<float>& a, const std::vector<float>& b) {
@@ -137,10 +170,10 @@ double sgemm_gflops() {
   });
 }
 
-// The same product through OpenBLAS with its own threads: the reference rate
-// issue 8 states the machine's fp32 floor in ("2-thread sgemm ~200 GFLOP/s,
-// OpenBLAS"). The engine never runs this path with more than one BLAS thread
-// (see core/threads.cpp), so the count is set back to 1 afterwards.
+// The same product through OpenBLAS with its own threads: the rate of the
+// machine's stock BLAS, a second floor to state the edit against. The engine
+// never runs this path with more than one BLAS thread (see core/threads.cpp),
+// so the count is set back to 1 afterwards.
 double openblas_sgemm_gflops(int threads) {
   openblas_set_num_threads(threads);
   const double r = probe_gflops([](int m, int n, int k, const float* a, const float* b, float* c) {
@@ -159,6 +192,7 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
 }
 
 int run_bench(const BenchOptions& o) {
+  const Reference ref_figures = read_reference(o.reference);  // before any work: a bad file fails at once
   const int threads = num_threads();
   // --edit also loads a CLIP-sized text tower (below); its file is written
   // first, before the models are in memory, so the writer's buffer does not
@@ -198,9 +232,9 @@ int run_bench(const BenchOptions& o) {
   if (!o.json) {
     std::printf("inpaint-e (W %d, L %d, H %d, %d tokens): weights generated in %.2f s, guidance prepared in %.3f s\n",
                 icfg.width, icfg.layers, icfg.heads, icfg.tokens(), t_gen, t_prepare);
-    std::printf("  CFG-pair forward (cached guidance): %.3f s, %.1f GFLOP, %.1f GFLOP/s (%.0f %% of sgemm); "
-                "reference PyTorch 3.38 s (%.2fx), target <= 1.35 s\n",
-                t_cfg, f_cfg / 1e9, f_cfg / t_cfg / 1e9, 100 * f_cfg / t_cfg / 1e9 / sgemm, 3.38 / t_cfg);
+    std::printf("  CFG-pair forward (cached guidance): %.3f s, %.1f GFLOP, %.1f GFLOP/s (%.0f %% of sgemm)%s\n",
+                t_cfg, f_cfg / 1e9, f_cfg / t_cfg / 1e9, 100 * f_cfg / t_cfg / 1e9 / sgemm,
+                ref_figures.vs("inpaint_e_cfg_forward_s", t_cfg).c_str());
     std::printf("  CFG-pair forward (uncached):        %.3f s, %.1f GFLOP, %.1f GFLOP/s\n", t_uncached,
                 f_unc / 1e9, f_unc / t_uncached / 1e9);
   }
@@ -231,12 +265,12 @@ int run_bench(const BenchOptions& o) {
     f_up_upstream = up.upstream_forward_flops(1);
     if (!o.json)
       std::printf("upsampler (%d tokens, computed as %d): forward %.3f s, %.1f GFLOP (upstream sequence %.1f), "
-                  "%.1f GFLOP/s (%.0f %% of sgemm); reference PyTorch 15.5 s (%.2fx), target <= 6.2 s\n",
+                  "%.1f GFLOP/s (%.0f %% of sgemm)%s\n",
                   ucfg.tokens(), ucfg.collapsed_tokens(), t_up, f_up / 1e9, f_up_upstream / 1e9, f_up / t_up / 1e9,
-                  100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
+                  100 * f_up / t_up / 1e9 / sgemm, ref_figures.vs("upsampler_forward_s", t_up).c_str());
   }
   // ---- attention alone: 64-wide heads over the upsampler's 4098 computed tokens
-  // (the uncollapsed upstream sequence too, 4353 tokens, as the target names it)
+  // (the uncollapsed upstream sequence too, 4353 tokens)
   auto time_attention = [&](int at, double& secs, double& flop) {
     const int aw = 512;
     nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
@@ -246,7 +280,7 @@ int run_bench(const BenchOptions& o) {
     secs = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
     flop = 4.0 * at * double(at) * aw;
     if (!o.json)
-      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm), target >= 70 %%\n", at,
+      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm)\n", at,
                   secs, flop / secs / 1e9, 100 * flop / secs / 1e9 / sgemm);
   };
   double t_att = 0, f_att = 0, t_att_full = 0, f_att_full = 0;
@@ -364,11 +398,12 @@ int run_bench(const BenchOptions& o) {
       std::printf("  fp32 floor (%.1f TFLOP at the mean of the probes around the edit, %.1f GFLOP/s): %.1f s -> %.2fx the floor"
                   " (%.2fx against the fastest probe)\n",
                   floor_flop / 1e12, sgemm_edit, floor_s, edit_s / floor_s, edit_s / floor_fastest_s);
-      std::printf("  fp32 floor at OpenBLAS's rate (issue 8's reference sgemm; %.1f / %.1f GFLOP/s around the edit): %.1f s"
+      std::printf("  fp32 floor at OpenBLAS's rate (%.1f / %.1f GFLOP/s around the edit): %.1f s"
                   " -> %.2fx that floor\n",
                   blas_before, blas_after, floor_blas_s, edit_s / floor_blas_s);
-      std::printf("  official flow (copy + edit runs, both upsampled) ~3960 s: %.2fx faster; its edit run alone ~1990 s: %.2fx\n",
-                  3960 / edit_s, 1990 / edit_s);
+      if (ref_figures.has("edit_s"))
+        std::printf("  reference %s: edit %.1f s, %.2fx this edit's time\n", ref_figures.label.c_str(),
+                    ref_figures.get("edit_s"), ref_figures.get("edit_s") / edit_s);
       std::printf("  fast-profile knobs (per-call times measured in each precision; bf16 %.3f s / %.3f s per call):\n",
                   base16, up16);
     }
@@ -378,7 +413,8 @@ int run_bench(const BenchOptions& o) {
       const double est = double(base_calls(k)) * (b16 ? base16 : edit_base_call_s) +
                          double(up_calls(k)) * (b16 ? up16 : edit_up_call_s);
       knob_seconds.push_back({k.name, est});
-      if (!o.json) std::printf("    %-40s %7.1f s = %5.1f min, %5.2fx the official flow\n", k.name, est, est / 60, 3960 / est);
+      if (!o.json)
+        std::printf("    %-40s %7.1f s = %5.1f min%s\n", k.name, est, est / 60, ref_figures.vs("edit_s", est).c_str());
     }
   }
   // ---- deviation of each knob from full fidelity, on a mid-size model (full runs, same seed)
@@ -505,8 +541,10 @@ int run_bench(const BenchOptions& o) {
       j["sgemm_openblas_gflops_after_edit"] = blas_after;
       j["fp32_floor_openblas_s"] = floor_blas_s;
       j["edit_vs_floor_openblas"] = edit_s / floor_blas_s;
-      j["speedup_vs_official_flow"] = 3960 / edit_s;
-      for (auto& [name, secs] : knob_seconds) j["knobs"][name] = {{"edit_s", secs}, {"speedup_vs_official_flow", 3960 / secs}};
+      for (auto& [name, secs] : knob_seconds) {
+        j["knobs"][name] = {{"edit_s", secs}};
+        if (ref_figures.has("edit_s")) j["knobs"][name]["reference_edit_s_ratio"] = ref_figures.get("edit_s") / secs;
+      }
     }
     j["attention_s"] = t_att;
     j["attention_gflops"] = f_att / t_att / 1e9;
@@ -527,6 +565,13 @@ int run_bench(const BenchOptions& o) {
                                 {"chamfer_x1000", d.chamfer},         {"chamfer_x1000_edited", d.chamfer_edited},
                                 {"chamfer_x1000_kept", d.chamfer_kept}};
     j["peak_rss_mib"] = rss;
+    if (!o.reference.empty()) {
+      // reference value / this run's value for every figure both have (a time ratio > 1: this run is faster)
+      j["reference"] = {{"file", o.reference}, {"label", ref_figures.label}};
+      for (auto& [k, v] : ref_figures.values.items())
+        if (j.contains(k) && j[k].is_number() && j[k].get<double>() != 0)
+          j["reference"]["ratios"][k] = v.get<double>() / j[k].get<double>();
+    }
     std::printf("%s\n", j.dump().c_str());
   } else {
     std::printf("peak RSS: %.0f MiB\n", rss);
@@ -549,6 +594,8 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->add_option("--dev-width", o->dev_width, "--deviation model width")->capture_default_str();
   sub->add_option("--dev-layers", o->dev_layers, "--deviation model layers")->capture_default_str();
   sub->add_option("--dev-heads", o->dev_heads, "--deviation model heads")->capture_default_str();
+  sub->add_option("--reference", o->reference,
+                  "JSON file of figures to compare with (keys of bench --json, e.g. another run's output; optional \"label\")");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
 }
