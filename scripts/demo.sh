@@ -6,7 +6,7 @@
 # package (BlendSwap-CC-0 library, "Chair" by Ingoenius, CC0-1.0).
 #
 # The bundled default models (data/models/) are a small model this project
-# trained on procedural furniture (scripts/train/, issue 9): Inpaint-E at width
+# trained on procedural furniture (scripts/train/): Inpaint-E at width
 # 128, 256 points, with its own text tower and part segmenters, and no upsampler.
 # What it can and cannot do is in data/models/README.md. For the published
 # models, convert the released checkpoints (README: "Getting the real models")

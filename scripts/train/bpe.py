@@ -1,4 +1,4 @@
-"""CLIP's byte-level BPE in Python, for the demo text tower (issue 9).
+"""CLIP's byte-level BPE in Python, for the demo text tower.
 
 Written from the spec (shared/spec/pointe.md §6.4) and the C++ tokenizer's
 contract (include/blendedpc/text/tokenizer.hpp, src/text/tiny_clip.cpp

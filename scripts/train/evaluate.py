@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Acceptance evaluation of the demo model (issue 9) on held-out procedural shapes.
+"""Evaluation of the demo model on held-out procedural shapes.
 
   evaluate.py (--run DIR | --models DIR) --out DIR [--shapes 10] [--steps 64] [--t-r 20]
               [--guidance 3] [--seed 1000] [--attributes a,b,...] [--mask gt|seg]
@@ -56,7 +56,7 @@ import model as M  # noqa: E402
 from train import to_pointe_raw  # noqa: E402
 
 STREAM_EVAL = 50
-ACCEPT_PAIRS = 6  # issue 9: at least 6 attribute pairs pass, both directions
+ACCEPT_PAIRS = 6  # the evaluation's goal: at least 6 attribute pairs pass, both directions
 
 
 def chamfer(a, b):

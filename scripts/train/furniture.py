@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Procedural furniture for training the bundled demo model (issue 9).
+"""Procedural furniture for training the bundled demo model.
 
 Chairs, tables and lamps built from simple surface primitives (boxes, cylinder
 frusta, spherical caps, spheres), sampled area-uniformly, with a part label per
@@ -784,7 +784,7 @@ MEASURES = {
     "tube_radius": ("mean horizontal distance of the tube points from their axis", _radial),
     "base_radius": ("mean horizontal distance of the base points from their axis", _radial),
 }
-# The evaluation's attribute pairs (issue 9 acceptance: at least 6).
+# The evaluation's attribute pairs (evaluate.py: a pair passes when both directions do).
 EVAL_ATTRIBUTES = ["chair_leg_length", "table_leg_length", "seat_thickness", "back_height", "top_thickness",
                    "shade_size", "tube_thickness", "base_size"]
 

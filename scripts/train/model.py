@@ -1,4 +1,4 @@
-"""PyTorch networks, diffusion objective and sampler of the demo model (issue 9).
+"""PyTorch networks, diffusion objective and sampler of the demo model.
 
 The project's own code, written from the specs; only names, shapes and formulas
 follow upstream so that the exported state_dicts load in the C++ engine:

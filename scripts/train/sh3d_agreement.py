@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Segmenter agreement on real Sweet Home 3D meshes whose OBJ groups name their parts (issue 9).
+"""Segmenter agreement on real Sweet Home 3D meshes whose OBJ groups name their parts.
 
   sh3d_agreement.py (--run DIR | --models DIR) [--meshes DIR] [--points 2048] [--out FILE.json]
 

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Train the demo models of issue 9 on procedural furniture (scripts/train/furniture.py).
+"""Train the demo models on procedural furniture (scripts/train/furniture.py).
 
   train.py inpaint --out DIR [--minutes 30] [--steps N] [--resume] [--device cpu|cuda] ...
       Inpaint-E (one model for chairs, tables and lamps) jointly with a small

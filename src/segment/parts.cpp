@@ -41,9 +41,9 @@ const std::vector<Category> kCategories = {
 };
 
 // Our synonym map per category: word (singular, or a fixed form such as
-// "legged") -> part. The lists first (chair seat <- base, not
-// ChangeIt3D's leg <- base, is the choice), then ChangeIt3D's keyword
-// map (spec C.8) singularised where it does not conflict.
+// "legged") -> part. Our own lists first (chair seat <- base, where
+// ChangeIt3D has leg <- base), then ChangeIt3D's keyword map
+// (changeit3d in_out/datasets/shape_net_parts.py) singularised where it does not conflict.
 using Synonyms = std::map<std::string, std::string>;
 
 Synonyms make_synonyms(const std::vector<std::pair<std::string, std::vector<std::string>>>& lists) {

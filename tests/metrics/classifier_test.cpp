@@ -151,7 +151,7 @@ void tiny_pointnet_seg_weights_for_cost(const bpc::testing::ScratchDir& dir) {
 }
 
 // Not a correctness check: the per-row cost of each metric on 2048-point
-// clouds with the full-size classifier (the numbers the issue asks for).
+// clouds with the full-size classifier.
 TEST_F(TinyClassifier, ReportsPerRowCostOn2048PointClouds) {
   Coords a = random_cloud(2048, 21), b = random_cloud(2048, 22);
   auto time = [](const char* what, int reps, auto&& f) {

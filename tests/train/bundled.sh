@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The bundled default models (data/models/, trained by scripts/train, issue 9):
+# The bundled default models (data/models/, trained by scripts/train):
 # every file is there, under 4 MiB and of the kind its name says; the C++ engine
 # runs them as PyTorch does (check_cpp.py: forwards, tokenizer, segmenters, whole
 # blended edits of the three categories); and the demo's edit, a real Sweet Home 3D

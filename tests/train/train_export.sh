@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The demo-model pipeline (scripts/train, issue 9) end to end at a few steps:
+# The demo-model pipeline (scripts/train) end to end at a few steps:
 # the generator's self-checks, train.py (Inpaint-E + text tower with the
 # auxiliary text loss, resumed once with bf16 compute and reweighted attributes, then stopped by SIGTERM;
 # the three segmenters), export.py, check_cpp.py (the exported files run the

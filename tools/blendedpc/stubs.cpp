@@ -1,5 +1,5 @@
-// Subcommands whose modules are not built yet. Each moves to its own file when
-// its issue lands; until then it is registered (so --help lists it) and exits 1.
+// Subcommands whose modules are not built: registered (so --help lists them),
+// they exit 1 with a message. A subcommand moves to its own file once built.
 #include "cli.hpp"
 
 namespace bpc::cli {
