@@ -24,7 +24,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
 endif()
 if(BLENDEDPC_NATIVE)
   # Eigen's AVX-512 path measured slower than its 256-bit path on Zen 4
-  # (../shared/design/performance-notes.md), so prefer 256-bit vectors.
+  # (measured with blendedpc bench), so prefer 256-bit vectors.
   add_compile_options(-march=native -mprefer-vector-width=256)
 else()
   add_compile_options(-mavx2 -mfma -mf16c)

@@ -2,7 +2,7 @@
 """Convert the released checkpoints a user holds into blendedpc weight files.
 
 Each subcommand reads one upstream file (or folder) and writes one safetensors
-file in the project's convention (../shared/design/architecture.md "Weight
+file in the project's convention (docs/architecture.md "Weight
 files"): tensor names are the upstream PyTorch state_dict keys, and
 __metadata__ = {"format": "blendedpc", "kind": ..., "config": "<json>"}.
 
@@ -344,8 +344,8 @@ def param_count(tensors):
 
 
 # ---------------------------------------------------------------------------------------------
-# Point-E / Inpaint-E name lists (point_e/models/transformer.py; spec pointe.md App. A,
-# blendedpc.md A.2.8)
+# Point-E / Inpaint-E name lists (point_e/models/transformer.py; BlendedPC
+# create_control_layers)
 
 def trunk_head(w):
     return [("time_embed.c_fc.weight", (4 * w, w)), ("time_embed.c_fc.bias", (4 * w,)),
@@ -354,7 +354,7 @@ def trunk_head(w):
 
 
 def plain_block(p, w):
-    # BlendedPC's restructured block registers attn.c_proj before attn.c_qkv (spec A.2.1);
+    # BlendedPC's restructured block registers attn.c_proj before attn.c_qkv (BlendedPC transformer.py);
     # the order only affects the file layout, names are the same as upstream Point-E.
     return [(p + ".attn.c_proj.weight", (w, w)), (p + ".attn.c_proj.bias", (w,)),
             (p + ".attn.c_qkv.weight", (3 * w, w)), (p + ".attn.c_qkv.bias", (3 * w,)),
@@ -417,7 +417,7 @@ def upsampler_expected(w, layers, grid_dim=1024, in_ch=6, out_ch=12):
 
 
 def resolve_heads(args_heads, width, where):
-    # Point-E's head dim is 64 in every config (pointe.md §1), so heads = width / 64
+    # Point-E's head dim is 64 in every config (point_e/models/configs.py), so heads = width / 64
     # unless told; the state dict itself does not record it.
     heads = args_heads if args_heads else width // 64
     if heads <= 0 or width % heads:
@@ -478,7 +478,7 @@ def cmd_bpcdiff(args):
     total_in = param_count(tensors)
     if not keep_plain:
         # The original Point-E blocks stay in the checkpoint but are never executed by the guided
-        # forward (spec blendedpc.md A.2.2); dropping them saves 151 MB.
+        # forward (BlendedPC transformer.py); dropping them saves 151 MB.
         tensors = OrderedDict((k, v) for k, v in tensors.items() if not k.startswith("backbone.resblocks."))
     heads = resolve_heads(args.heads, w, where)
     config = OrderedDict([("width", w), ("layers", layers), ("heads", heads), ("n_points", n_points),
@@ -547,7 +547,7 @@ def cmd_pointe(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them, spec pointe.md §7.4)
+# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them)
 
 CLIP_MERGES = 49152 - 256 - 2  # merges used by clip/simple_tokenizer.py: lines 1..48894
 
@@ -680,7 +680,7 @@ def clip_arch(vcfg, tcfg):
 
 
 def bytes_to_unicode_table():
-    """CLIP's byte -> unicode map, in the order that defines ids 0..255 (pointe.md §6.4)."""
+    """CLIP's byte -> unicode map, in the order that defines ids 0..255 (clip/simple_tokenizer.py bytes_to_unicode)."""
     bs = list(range(ord("!"), ord("~") + 1)) + list(range(0xA1, 0xAC + 1)) + list(range(0xAE, 0xFF + 1))
     cs = bs[:]
     n = 0
@@ -900,7 +900,7 @@ def cmd_clip(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# PointNet part segmentation from ailia's ONNX export (fxia22 PointNetDenseCls, spec D.1, D.3)
+# PointNet part segmentation from ailia's ONNX export (fxia22 PointNetDenseCls, ailia-models point_segmentation/pointnet_pytorch)
 
 # fxia22 misc/num_seg_classes.txt
 FXIA22_PARTS = {"airplane": 4, "bag": 2, "cap": 2, "car": 4, "chair": 4, "earphone": 3, "guitar": 3, "knife": 2,
@@ -1110,7 +1110,7 @@ def cmd_pointnet_onnx(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# ShapeTalk PointNet classifier (changeit3d PointcloudClassifier, spec C.4; fixtures README §8)
+# ShapeTalk PointNet classifier (changeit3d models/pointcloud_classifier.py PointcloudClassifier)
 
 SHAPETALK_CLASSES = ["airplane", "bag", "bathtub", "bed", "bench", "bookshelf", "bottle", "bowl", "cabinet", "cap",
                      "chair", "clock", "display", "dresser", "faucet", "flowerpot", "guitar", "helmet", "knife",

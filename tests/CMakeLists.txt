@@ -56,7 +56,7 @@ if(BPC_DOCS_PYTHON)
     add_test(NAME docs.${check}
              COMMAND ${BPC_DOCS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_docs.py
                      --source ${PROJECT_SOURCE_DIR} --blendedpc $<TARGET_FILE:blendedpc> --check ${check})
-    set_tests_properties(docs.${check} PROPERTIES LABELS "docs")
+    set_tests_properties(docs.${check} PROPERTIES LABELS "docs" SKIP_RETURN_CODE 77)
   endforeach()
 endif()
 

@@ -1,6 +1,6 @@
 """CLIP's byte-level BPE in Python, for the demo text tower.
 
-Written from the spec (shared/spec/pointe.md §6.4) and the C++ tokenizer's
+Written from openai/CLIP clip/simple_tokenizer.py and the C++ tokenizer's
 contract (include/blendedpc/text/tokenizer.hpp, src/text/tiny_clip.cpp
 learn_bpe_merges), so that the ids this trainer feeds the text tower are the
 ids the engine computes from the merges embedded in the exported file
@@ -30,7 +30,7 @@ _PAT = re.compile(r"<\|startoftext\|>|<\|endoftext\|>|'s|'t|'re|'ve|'m|'ll|'d|[^
 
 
 def bytes_to_unicode():
-    """byte -> character, in the order that defines ids 0..255 (spec §6.4)."""
+    """byte -> character, in the order that defines ids 0..255 (simple_tokenizer.py bytes_to_unicode)."""
     keep = list(range(0x21, 0x7F)) + list(range(0xA1, 0xAD)) + list(range(0xAE, 0x100))
     table = {b: chr(b) for b in keep}
     n = 0

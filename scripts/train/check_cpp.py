@@ -76,7 +76,7 @@ def inpaint_inputs(net, B, seed):
         pts, lab, _ = F.sample_shape(F.rng_for(seed, b, 77), F.CATEGORIES[b % 3], 2048, "none")
         idx = F.fps(pts, N, 0)
         g[b] = to_pointe_raw(pts[idx])
-        m = lab[idx] == lab[idx][0]  # mask one part: coords 0, RGB 255 (spec A.4)
+        m = lab[idx] == lab[idx][0]  # mask one part: coords 0, RGB 255 (BlendedPC run_inference.py)
         if b % 2:
             g[b, :3, m], g[b, 3:, m] = 0.0, 255.0
     x = (rng.standard_normal((B, 6, N)) * 0.8).astype(np.float32)
@@ -194,7 +194,7 @@ def check_edit(blendedpc, models, category, tmp, steps=16, t_r=5, guidance=3.0):
     out_cpp = to_model(V.read_ply_xyz(os.path.join(d, "out", "output_%d.ply" % n)))
     copy_cpp = to_model(V.read_ply_xyz(os.path.join(d, "out", "copy.ply")))
     rec, _ = E._convert_module().read_safetensors(noise_path)
-    x_T = torch.from_numpy(rec["noise.copy.base.x_T"].astype(np.float32)) * 120.0  # sigma_max (spec A.6)
+    x_T = torch.from_numpy(rec["noise.copy.base.x_T"].astype(np.float32)) * 120.0  # sigma_max (BlendedPC sampler settings)
     eps = [torch.from_numpy(rec["noise.copy.base.eps_%d" % i].astype(np.float32)) for i in range(steps)]
     g = torch.zeros(1, 6, n)
     g[0, :3] = torch.from_numpy(inp.T.astype(np.float32))

@@ -16,7 +16,7 @@ Reported (table on stdout, everything in OUT/eval.json):
   * per attribute pair (short/long legs, thick/thin seat, ...; furniture.EVAL_ATTRIBUTES),
     for each of --shapes sources and both directions: BlendedPC's blended edit
     (copy pass with "COPY", edit pass from tau = steps - t_r with the kept points
-    pinned; spec A.7) with the canonical prompt ("the target has shorter legs").
+    pinned; BlendedPC k_diffusion.py) with the canonical prompt ("the target has shorter legs").
     The part's attribute is measured on the output's edited points (furniture.MEASURES)
     and compared with the source and the true target: "right" = moved in the
     prompted direction, "half" = moved by >= 50 % of the true difference;
@@ -34,7 +34,7 @@ Reported (table on stdout, everything in OUT/eval.json):
 
 Chamfer here is the symmetric mean Euclidean nearest-neighbour distance,
 1/2 (mean_a min_b |a-b| + mean_b min_a |a-b|), in the ShapeTalk frame (radius 0.4);
-the GD-style value (squared distances, x1000, spec C.2) is in the JSON as well.
+the GD-style value (squared distances, x1000, changeit3d chamfer_dists) is in the JSON as well.
 """
 import argparse
 import json

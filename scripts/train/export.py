@@ -4,10 +4,10 @@
   export.py --run DIR --out MODELS_DIR [--weights ema|raw] [--dtype f16|f32]
             [--categories chair,table,lamp]
 
-Writes into MODELS_DIR (the layout of shared/design/architecture.md "Weight files"):
+Writes into MODELS_DIR (the layout of docs/architecture.md "Weight files"):
   inpaint-e-<C>.safetensors    kind inpaint-e: the one multi-category model, copied per
                                category (identical bytes); names = our state_dict keys =
-                               BlendedPC's (spec blendedpc.md A.2.8), no backbone.resblocks
+                               BlendedPC's, no backbone.resblocks
   clip-vit-l14-text.safetensors kind clip-text: the text tower with its BPE merges as the U8
                                tensor `bpe_merges` (the engine's tokenizer reads them)
   pointnet-seg-<C>.safetensors kind pointnet-seg, from DIR/seg-<C>.pt when present

@@ -4,13 +4,13 @@
 Chairs, tables and lamps built from simple surface primitives (boxes, cylinder
 frusta, spherical caps, spheres), sampled area-uniformly, with a part label per
 point from the project's part tables (src/segment/parts.cpp, BlendedPC
-`CATEGORIES`, spec blendedpc.md A.5):
+`CATEGORIES` in point_e/util/point_cloud.py):
 
     chair: back 0, seat 1, leg 2, arm 3
     table: top 0, leg 1, support 2
     lamp:  base 0, shade 1, bulb 2, tube 3
 
-Frames (spec blendedpc.md A.4, C.7; src/edit/prepare.cpp):
+Frames (BlendedPC PointCloud.load_shapetalk; src/edit/prepare.cpp):
   * Shapes are built in ShapeTalk's frame: Y up, the chair's back towards -Z.
   * `normalize` centres the bounding box at the origin and scales the largest
     radius to 0.4, which is what the engine does to a Y-up PLY/OBJ input
@@ -406,7 +406,7 @@ def random_shape(category, rng):
 # Frames and sampling
 
 def shapetalk_to_pointe(p):
-    """P = (-z, x, y) (spec blendedpc.md A.4)."""
+    """P = (-z, x, y) (BlendedPC PointCloud.load_shapetalk)."""
     p = np.asarray(p)
     return np.stack([-p[..., 2], p[..., 0], p[..., 1]], axis=-1)
 
@@ -747,7 +747,7 @@ def training_example(pair, n_points, rng):
     """(source [N,3], target [N,3], mask [N] bool) in the ShapeTalk frame: source = FPS of the
     dense source; target = source with the part's points replaced by an FPS of the target's
     part (same count), so kept points correspond index by index (the blending assumption,
-    spec A.7.2)."""
+    BlendedPC k_diffusion.py)."""
     idx = model_points(pair["source_points"], n_points, rng)
     src = pair["source_points"][idx]
     mask = pair["source_labels"][idx] == pair["label"]

@@ -1,24 +1,24 @@
 """PyTorch networks, diffusion objective and sampler of the demo model.
 
-The project's own code, written from the specs; only names, shapes and formulas
+The project's own code; only names, shapes and formulas
 follow upstream so that the exported state_dicts load in the C++ engine:
 
-  InpaintE       Point-E base40M-textvec trunk (pointe.md §2) with BlendedPC's
-                 cross-entity control blocks (blendedpc.md A.2): per-head fused
+  InpaintE       Point-E base40M-textvec trunk (point_e/models/transformer.py) with BlendedPC's
+                 cross-entity control blocks (BlendedPC transformer.py): per-head fused
                  [q|k|v] attention, token-mixing zero_conv, one prepared
                  guidance tensor shared by every block.
-  ClipText       CLIP's text tower (pointe.md §6.2): causal pre-LN blocks with a
+  ClipText       CLIP's text tower (clip/model.py): causal pre-LN blocks with a
                  [q|k|v]-split in_proj, QuickGELU, ln_final, EOT pooling,
                  x @ text_projection (no transpose).
-  PointNetSeg    fxia22 PointNetDenseCls(k, feature_transform=False) (blendedpc.md D.1).
-  Diffusion      cosine schedule, 1024 steps (pointe.md §5.1); the training loss
+  PointNetSeg    fxia22 PointNetDenseCls(k, feature_transform=False) (pointnet/model.py).
+  Diffusion      cosine schedule, 1024 steps (gaussian_diffusion.py); the training loss
                  of Point-E's GaussianDiffusion with mean_type epsilon,
-                 model_var_type learned_range, loss_type mse (blendedpc.md A.8):
+                 model_var_type learned_range, loss_type mse (BlendedPC finetune.py):
                  eps-MSE + the variational bound term with the mean frozen
                  (Nichol & Dhariwal 2021, "Improved DDPM", eq. 16 and §3.1).
   karras_sample  the Karras-Heun sampler with churn and classifier-free guidance
-                 in x0 space (pointe.md §3.3, §5.4-5.6), and BlendedPC's blended
-                 edit (blendedpc.md A.7), for the evaluation.
+                 in x0 space (point_e k_diffusion.py), and BlendedPC's blended
+                 edit (BlendedPC k_diffusion.py), for the evaluation.
 """
 import math
 
@@ -29,7 +29,7 @@ import torch.nn.functional as F
 
 
 # ---------------------------------------------------------------------------------------------
-# Point-E / Inpaint-E (pointe.md §2, blendedpc.md A.2)
+# Point-E / Inpaint-E (point_e/models/transformer.py, BlendedPC control blocks)
 
 class Mlp(nn.Module):
     """c_fc (w -> 4w), activation, c_proj (4w -> w)."""
@@ -47,7 +47,7 @@ class Mlp(nn.Module):
 
 
 def fused_attention(qkv, heads):
-    """Point-E QKVMultiheadAttention: per head the 3*dh channels are [q | k | v] (pointe.md §2.2);
+    """Point-E QKVMultiheadAttention: per head the 3*dh channels are [q | k | v];
     q and k each scaled by dh^-1/4; softmax in float32; no mask."""
     b, t, c = qkv.shape
     dh = c // heads // 3
@@ -60,8 +60,8 @@ def fused_attention(qkv, heads):
 
 
 class CrossEntityAttention(nn.Module):
-    """MultiheadCrossEntityAttention (blendedpc.md A.2.4): registration order c_proj, c_kv, c_q1,
-    c_q2, zero_conv (A.2.8)."""
+    """MultiheadCrossEntityAttention (BlendedPC transformer.py): registration order c_proj, c_kv,
+    c_q1, c_q2, zero_conv."""
 
     def __init__(self, w, tokens):
         super().__init__()
@@ -79,7 +79,7 @@ def tie_zero_conv(weight, bias):
     the text and time columns constant, the text and time rows' point entries constant, the point
     biases constant (the mean over each set: the orthogonal projection, the average over all
     permutations of the points). The text and time tokens' own entries stay free.
-    Why: the conv mixes token *positions* (A.2.4), and a point's position is its index in the FPS
+    Why: the conv mixes token *positions*, and a point's position is its index in the FPS
     order, which says nothing about where it lies on the shape. Trained freely, the point block's
     entries that differ between indices are noise: in the 40,481-step demo model they were 0.06-0.26
     (row norm) beside a diagonal of 1.2, with a flat singular spectrum, and they enter the
@@ -106,7 +106,7 @@ def tie_zero_convs(net_or_state):
 
 
 class CtrlBlock(nn.Module):
-    """ResidualCrossEntityAttentionBlock (A.2.3):
+    """ResidualCrossEntityAttentionBlock (BlendedPC transformer.py):
     x += c_proj(attn([c_q1(ln_1 x) + ZC(c_q2(ln1_guidance g)) | c_kv(ln_1 x)])); x += mlp(ln_2 x)."""
 
     def __init__(self, w, heads, tokens):
@@ -130,12 +130,12 @@ class Backbone(nn.Module):
     def __init__(self, w, layers, heads, tokens):
         super().__init__()
         # Only the control blocks: the engine treats backbone.resblocks.* as optional
-        # (never executed by Inpaint-E, spec A.2.2), and a from-scratch model has none.
+        # (never executed by Inpaint-E), and a from-scratch model has none.
         self.ctrl_resblocks = nn.ModuleList([CtrlBlock(w, heads, tokens) for _ in range(layers)])
 
 
 def timestep_embedding(t, dim):
-    """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half) (pointe.md §2.4)."""
+    """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half) (point_e/models/util.py timestep_embedding)."""
     half = dim // 2
     freqs = torch.exp(-math.log(10000) * torch.arange(half, dtype=torch.float32, device=t.device) / half)
     a = t[:, None].float() * freqs[None]
@@ -162,9 +162,9 @@ class InpaintE(nn.Module):
 
     def _init(self, init_scale, zero_conv_init):
         # Point-E init_linear: N(0, init_scale * sqrt(1/width)), zero bias; output_proj zero
-        # (pointe.md §1 notes). zero_conv: upstream starts it at 0 because it fine-tunes a
-        # pretrained Point-E (A.2.4); from scratch the identity (guidance token i -> token i)
-        # gives the index correspondence the blending relies on (A.7.2) from the first step.
+        # (point_e/models/configs.py). zero_conv: upstream starts it at 0 because it fine-tunes a
+        # pretrained Point-E; from scratch the identity (guidance token i -> token i)
+        # gives the index correspondence the blending relies on from the first step.
         std = init_scale * math.sqrt(1.0 / self.w)
         for m in self.modules():
             if isinstance(m, nn.Linear):
@@ -181,14 +181,14 @@ class InpaintE(nn.Module):
                     zc.weight[:, :, 0].copy_(torch.eye(zc.weight.shape[0]))
 
     def tokens(self, v, ce, te):
-        # [clip token, time token, input_proj(points)] then ln_pre (pointe.md §2.5-2.6; A.2.5)
+        # [clip token, time token, input_proj(points)] then ln_pre (_forward_with_cond)
         return self.ln_pre(torch.cat([ce[:, None], te[:, None], self.input_proj(v.transpose(1, 2))], dim=1))
 
     def forward(self, x, t, emb, guidance):
         te = self.time_embed(timestep_embedding(t, self.w).to(self.input_proj.weight.dtype))
-        ce = self.clip_embed(emb * math.sqrt(emb.shape[-1]))  # "unit variance" scaling (§2.6)
+        ce = self.clip_embed(emb * math.sqrt(emb.shape[-1]))  # "unit variance" scaling (CLIPImagePointDiffusionTransformer)
         h = self.tokens(x, ce, te)
-        g = self.tokens(guidance, ce, te)  # same input_proj / tokens / ln_pre; never updated (A.2.5)
+        g = self.tokens(guidance, ce, te)  # same input_proj / tokens / ln_pre; never updated (_forward_with_cond)
         for b in self.backbone.ctrl_resblocks:
             h = b(h, g)
         h = self.ln_post(h)[:, 2:]
@@ -196,7 +196,7 @@ class InpaintE(nn.Module):
 
 
 # ---------------------------------------------------------------------------------------------
-# CLIP text tower (pointe.md §6.2)
+# CLIP text tower (clip/model.py CLIP.encode_text)
 
 class TextAttention(nn.Module):
     """nn.MultiheadAttention's parameters: in_proj [3w, w] = [W_q; W_k; W_v], out_proj."""
@@ -258,7 +258,7 @@ class ClipText(nn.Module):
             nn.init.normal_(blk.mlp.c_proj.weight, std=width ** -0.5 * (2 * layers) ** -0.5)
 
     def forward(self, tokens):
-        eot = tokens.argmax(dim=-1)  # EOT is the largest id (§6.2 step 6)
+        eot = tokens.argmax(dim=-1)  # EOT is the largest id (CLIP.encode_text)
         t = int(eot.max().item()) + 1  # causal: positions after the last EOT never matter (exact)
         x = self.token_embedding(tokens[:, :t]) + self.positional_embedding[:t]
         mask = torch.full((t, t), float("-inf"), device=tokens.device).triu(1)
@@ -269,13 +269,13 @@ class ClipText(nn.Module):
 
 
 def text_vectors(clip, tokens):
-    """Point-E's conditioning vector: encode_text / ||encode_text|| (pointe.md §6.3)."""
+    """Point-E's conditioning vector: encode_text / ||encode_text|| (pretrained_clip.py ImageCLIP.embed_text)."""
     e = clip(tokens)
     return e / e.norm(dim=-1, keepdim=True)
 
 
 # ---------------------------------------------------------------------------------------------
-# PointNet part segmentation (blendedpc.md D.1)
+# PointNet part segmentation (fxia22 pointnet/model.py)
 
 class STN3d(nn.Module):
     def __init__(self):
@@ -336,13 +336,13 @@ class PointNetSeg(nn.Module):
 
 
 def segmenter_input(shapetalk_points):
-    """segment::center_unit_sphere_mean: centre by the mean, divide by the max norm (spec A.5)."""
+    """segment::center_unit_sphere_mean: centre by the mean, divide by the max norm (BlendedPC segment_pointcloud)."""
     p = shapetalk_points - shapetalk_points.mean(axis=-2, keepdims=True)
     return p / np.linalg.norm(p, axis=-1).max(axis=-1)[..., None, None]
 
 
 # ---------------------------------------------------------------------------------------------
-# Diffusion (pointe.md §5)
+# Diffusion (point_e/diffusion/gaussian_diffusion.py, k_diffusion.py)
 
 def cosine_betas(T=1024):
     def abar(tau):
@@ -384,14 +384,14 @@ class Diffusion:
         tab = dict(
             sqrt_ac=np.sqrt(ac), sqrt_1m_ac=np.sqrt(1.0 - ac),
             sqrt_recip_ac=np.sqrt(1.0 / ac), sqrt_recipm1_ac=np.sqrt(1.0 / ac - 1),
-            post_logvar_clipped=np.log(np.append(post_var[1], post_var[1:])),  # entry 0 <- entry 1 (§5.3)
+            post_logvar_clipped=np.log(np.append(post_var[1], post_var[1:])),  # entry 0 <- entry 1 (GaussianDiffusion)
             log_betas=np.log(b),
             coef1=b * np.sqrt(ac_prev) / (1.0 - ac), coef2=(1.0 - ac_prev) * np.sqrt(1.0 - b) / (1.0 - ac),
         )
         self.tab = {k: torch.tensor(v, dtype=torch.float64) for k, v in tab.items()}
 
     def _g(self, name, t, like):
-        # Table values in float64, cast to float32 when gathered (§5.2).
+        # Table values in float64, cast to float32 when gathered (GaussianDiffusion).
         return self.tab[name].to(t.device)[t].to(like.dtype).view(-1, *([1] * (like.dim() - 1)))
 
     def q_sample(self, x0, t, noise):
@@ -415,7 +415,7 @@ class Diffusion:
         vb = torch.where(t == 0, nll, kl)
         return mse, vb
 
-    # --- Karras view (pointe.md §5.5) ---
+    # --- Karras view (k_diffusion.py GaussianToKarrasDenoiser) ---
     def sigma_to_t(self, sigma):
         ac = self.np["ac"]
         a = 1.0 / (sigma * sigma + 1.0)
@@ -435,7 +435,7 @@ class Diffusion:
 
 
 # ---------------------------------------------------------------------------------------------
-# Channels (pointe.md §4.2): the diffusion runs on coords x2 and RGB x(2/255) - 1.
+# Channels (point_e/diffusion/sampler.py PointCloudSampler): the diffusion runs on coords x2 and RGB x(2/255) - 1.
 
 def scale_channels(raw):
     """raw [B, 6, N] (xyz, RGB 0..255) -> model space."""
@@ -453,7 +453,7 @@ def unscale_channels(x):
 
 
 def masked_guidance(full_guidance, mask):
-    """Edit-pass guidance (spec A.4): part points -> (0, 0, 0, 255, 255, 255); kept unchanged.
+    """Edit-pass guidance (BlendedPC run_inference.py): part points -> (0, 0, 0, 255, 255, 255); kept unchanged.
     full_guidance [B, 6, N] raw, mask [B, N] bool (True = part to edit)."""
     g = full_guidance.clone()
     m = mask[:, None, :].expand_as(g)
@@ -461,8 +461,8 @@ def masked_guidance(full_guidance, mask):
     return torch.where(m, fill, g)
 
 
-GUIDANCE_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
-STEPS, SIGMA_MIN, SIGMA_MAX, S_CHURN = 64, 1e-3, 120.0, 3.0  # pointe.md 5.6: the base model's sampler
+GUIDANCE_SCALE = 3.0  # BlendedPC sampler: stage-1 CFG scale, on x0
+STEPS, SIGMA_MIN, SIGMA_MAX, S_CHURN = 64, 1e-3, 120.0, 3.0  # point_e sampler.py: the base model's sampler
 
 
 def karras_sigmas(steps, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=7.0):
@@ -473,18 +473,18 @@ def karras_sigmas(steps, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=7.0):
 
 
 def churn_gamma(steps, s_churn=S_CHURN):
-    """The churn factor of every step (pointe.md 5.6): sigma-hat = sigma (1 + gamma)."""
+    """The churn factor of every step (k_diffusion.py sample_heun): sigma-hat = sigma (1 + gamma)."""
     return min(s_churn / steps, math.sqrt(2) - 1)
 
 
 def cfg_x0(c, u, scale):
-    """Classifier-free guidance on x0 (blendedpc.md A.6): u + scale (c - u)."""
+    """Classifier-free guidance on x0 (BlendedPC sampler.py): u + scale (c - u)."""
     return u + scale * (c - u)
 
 
 @torch.no_grad()
 def denoise(model, diff, x, sigma, emb, guidance, scale):
-    """GaussianToKarrasDenoiser + CFG in x0 space (pointe.md §3.3, §5.5). x [B,6,N] Karras state."""
+    """GaussianToKarrasDenoiser + CFG in x0 space (k_diffusion.py). x [B,6,N] Karras state."""
     t = diff.sigma_to_t(sigma)
     c_in = 1.0 / math.sqrt(sigma * sigma + 1.0)
     xv = x * np.float32(c_in)
@@ -502,11 +502,11 @@ def denoise(model, diff, x, sigma, emb, guidance, scale):
 @torch.no_grad()
 def karras_sample(model, diff, emb, guidance, steps=STEPS, sigma_max=SIGMA_MAX, sigma_min=SIGMA_MIN, s_churn=S_CHURN,
                   guidance_scale=GUIDANCE_SCALE, generator=None, x_T=None, eps=None, start=0, pin=None, record=False):
-    """Heun with churn (pointe.md §5.6). Returns (last x0 prediction [B,6,N] scaled, trajectory).
+    """Heun with churn (k_diffusion.py sample_heun). Returns (last x0 prediction [B,6,N] scaled, trajectory).
     x_T / eps: the initial noise and per-step churn noises to reuse (drawn if None);
     start: first step (the edit pass starts at tau from the copy's x_{tau-1});
     pin: (trajectory, kept mask [B,N]) -- after every step i, x[kept] <- trajectory[i][kept]
-    (blendedpc.md A.7)."""
+    (BlendedPC k_diffusion.py)."""
     sig = karras_sigmas(steps, sigma_min, sigma_max)
     shape = guidance.shape
     dev = guidance.device
@@ -543,7 +543,7 @@ def karras_sample(model, diff, emb, guidance, steps=STEPS, sigma_max=SIGMA_MAX, 
 @torch.no_grad()
 def blended_edit(model, diff, full_guidance, mask, copy_emb, edit_emb, steps=STEPS, t_r=20, guidance_scale=GUIDANCE_SCALE,
                  generator=None, mode="blend"):
-    """BlendedPC (A.7): copy pass with the full guidance and "COPY"; edit pass with the masked
+    """BlendedPC (k_diffusion.py): copy pass with the full guidance and "COPY"; edit pass with the masked
     guidance and the prompt, from step tau = steps - t_r, kept points pinned to the copy
     trajectory. full_guidance [B,6,N] raw, mask [B,N] True = edited part. Returns raw
     (edited [B,6,N], copy [B,6,N])."""

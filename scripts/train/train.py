@@ -4,10 +4,10 @@
   train.py inpaint --out DIR [--minutes 30] [--steps N] [--resume] [--device cpu|cuda] ...
       Inpaint-E (one model for chairs, tables and lamps) jointly with a small
       CLIP-architecture text tower whose BPE vocabulary is learned from the
-      generator's prompt corpus. Objective (spec blendedpc.md A.8): Point-E's
+      generator's prompt corpus. Objective (BlendedPC finetune.py): Point-E's
       eps-MSE + VB (learned range), cosine schedule, 1024 steps, distinct t per
       batch element; guidance = the source cloud with the edited part masked
-      ((0,0,0) and RGB 255, spec A.4), x_start = the target; with probability 0.1
+      ((0,0,0) and RGB 255, as run_inference.py), x_start = the target; with probability 0.1
       per step a COPY batch (text "COPY", guidance = the cloud itself, unmasked);
       text dropout 0.5 (the CLIP vector zeroed, the guidance kept); Adam.
       --text-aux W adds W x an auxiliary cross-entropy on the text vectors (a
@@ -22,9 +22,9 @@
       a training-only term, off by default. --kept-final-target uncond aims it at the
       unconditional branch's detached prediction (CFG's extrapolation alone).
   train.py seg --category chair --out DIR [--minutes 5] [--resume] ...
-      The PointNet part segmenter of one category (spec D.1, D.2: NLL on
+      The PointNet part segmenter of one category (fxia22 pointnet/model.py, utils/train_segmentation.py: NLL on
       log-softmax, Adam 1e-3), on the engine's input: the model's N FPS points in
-      the ShapeTalk frame, mean-centred, unit max norm (spec A.5).
+      the ShapeTalk frame, mean-centred, unit max norm (BlendedPC segment_pointcloud).
 
 Every run is deterministic for a seed: sample i of step s comes from
 furniture.rng_for(seed, s * batch + i), the step's t / noise / dropout from
@@ -72,14 +72,14 @@ def default_config():
 # "attributes" changes which edits the stream draws from the step it is changed at (a
 # fine-tuning stage); the resumed run is still deterministic for its recorded "changes".
 # "small_t" (a fraction of each batch) draws that share of the batch's t from [0, small_t_max)
-# instead of [0, 1024): the sampler's sigma -> t truncation (pointe.md 5.5) evaluates the last 6
+# instead of [0, 1024): the sampler's sigma -> t truncation (k_diffusion.py GaussianToKarrasDenoiser) evaluates the last 6
 # of its 64 steps at t = 0 and 9 at t < 8, where uniform t puts 0.8 % of the training. The last
 # of them is the output's x0 prediction, which re-denoises the kept points under the edit's
-# text and CFG (blendedpc.md A.7.2). Off (0) by default, which is the spec's objective (A.8).
-# "kept_final" (a weight, 0 = off, the spec's objective) adds a term on a side batch of the first
+# text and CFG (BlendedPC k_diffusion.py). Off (0) by default, which is upstream's objective.
+# "kept_final" (a weight, 0 = off, upstream's objective) adds a term on a side batch of the first
 # kept_final_n examples of every edit (non-COPY) step: the edit pass's output is its step-63 x0
-# prediction (blendedpc.md A.7.2), at sigma-hat 1.05e-3, which the sigma -> t truncation runs at
-# t = 0, under CFG 3 on x0 (A.6), and for the kept points on the copy trajectory's state. The
+# prediction (BlendedPC k_diffusion.py), at sigma-hat 1.05e-3, which the sigma -> t truncation runs at
+# t = 0, under CFG 3 on x0, and for the kept points on the copy trajectory's state. The
 # term is the squared error of exactly that guided prediction on the kept points (where the
 # target is the guidance itself, furniture.training_example), in units of sigma(t=0), on states
 # x0 + sigma eps with sigma log-uniform between sigma-hat_63 and sigma(t=0). Run in fp32 (bf16
@@ -97,7 +97,7 @@ KEPT_FINAL_TARGETS = ("truth", "uncond")
 # "zero_conv_tie" "equivariant" keeps every zero_conv on the maps that treat the point tokens
 # alike (model.tie_zero_conv: projected after every optimiser step, and once on the weights and
 # the EMA when switched on). A constraint on the weights' values, not on the objective, which
-# stays A.8's: the architecture and the exported files are the spec's (a full token-by-token
+# stays upstream's: the architecture and the exported files are upstream's (a full token-by-token
 # conv); only the trained values have that form. "none", the default, trains it freely as upstream.
 ZERO_CONV_TIES = ("none", "equivariant")
 RESUME_OVERRIDES = ("lr", "text_aux", "grad_clip", "compute", "attributes", "small_t", "small_t_max",
@@ -184,7 +184,7 @@ def make_batch(source, tok, step, cfg):
         src, tgt, mask, prompt, pair = source.example(step * B + b)
         aux[b] = AUX_INDEX[("COPY", "") if copy else (pair["attribute"], str(pair["direction"]))]
         gs = to_pointe_raw(src)
-        if copy:  # spec A.8: texts = COPY, guidance = the shape itself, unmasked
+        if copy:  # BlendedPC finetune.py: texts = COPY, guidance = the shape itself, unmasked
             x0[b], g[b], prompt = gs, gs, F.COPY_PROMPT
         else:
             x0[b] = to_pointe_raw(tgt)
@@ -192,7 +192,7 @@ def make_batch(source, tok, step, cfg):
             gs[3:, mask] = 255.0
             g[b] = gs
         tokens[b] = tok.tokenize(prompt)
-    t = rs.choice(1024, size=B, replace=False)  # distinct t per batch element (A.8)
+    t = rs.choice(1024, size=B, replace=False)  # distinct t per batch element (finetune.py)
     t = small_timesteps(t, rs, cfg)
     drop = rs.uniform(size=B) < cfg["text_drop"]
     noise = rs.standard_normal((B, 6, N)).astype(np.float32)
@@ -240,7 +240,7 @@ def kept_final_loss(net, diff, x0, g, tv, bt, dev, target="truth"):
     sig_np = np.where(bt["kf_t"] == 0, np.exp(lo + bt["kf_u"] * (hi - lo)), s_t)
     sig = torch.from_numpy(sig_np.astype(np.float32)).to(dev)[:, None, None]
     x = x0[:k] + sig * torch.from_numpy(bt["kf_noise"]).to(dev)  # Karras state x0 + sigma eps
-    xv = x / torch.sqrt(sig * sig + 1.0)  # c_in (pointe.md 5.5); at t > 0 this is q_sample
+    xv = x / torch.sqrt(sig * sig + 1.0)  # c_in (GaussianToKarrasDenoiser); at t > 0 this is q_sample
     xv2, t2 = torch.cat([xv, xv]), torch.cat([t, t])
     out = net(xv2, t2, torch.cat([tv[:k], torch.zeros_like(tv[:k])]), torch.cat([g[:k], g[:k]]))
     x0p = diff.x0_from_eps(xv2, t2, out[:, :6]).clamp(-1, 1)
@@ -293,7 +293,7 @@ class Batches:
 
 
 def scaled(x_raw):
-    """scale_channels on numpy [B,6,N]: coords x2, RGB x 2/255 - 1 (pointe.md §4.2)."""
+    """scale_channels on numpy [B,6,N]: coords x2, RGB x 2/255 - 1 (point_e/diffusion/sampler.py)."""
     s = x_raw.copy()
     s[:, :3] *= 2.0
     s[:, 3:] = s[:, 3:] * (2.0 / 255.0) - 1.0
@@ -553,7 +553,7 @@ def train_inpaint(a):
                 for pc, p in pairs:
                     pc.copy_(p)
         tv = M.text_vectors(clip_c, tokens)
-        emb = tv * keep.to(cdt)  # text dropout: the CLIP vector zeroed (A.8)
+        emb = tv * keep.to(cdt)  # text dropout: the CLIP vector zeroed (finetune.py)
         x_t = diff.q_sample(x0, t, noise)
         outp = net_c(x_t.to(cdt), t, emb, g.to(cdt)).float()
         mse, vb = diff.training_losses(outp, x0, x_t, t, noise)

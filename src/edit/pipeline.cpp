@@ -306,7 +306,7 @@ PipelineSummary run_pipeline(const PipelineOptions& opt, const ProgressCallback&
   EditResult r = run_edit({&base, up ? &*up : nullptr}, in, opt.edit, *src, progress);
   const int total = int(r.samples.size() / 6);
 
-  // Post-processing (spec A.7.5): kept output points snap to their nearest input point.
+  // Post-processing (BlendedPC run_inference.py, its postprocess step): kept output points snap to their nearest input point.
   if (opt.postprocess) {
     // Which output points are "kept": base points by index; the upsampled ones
     // take the label of their nearest base point.

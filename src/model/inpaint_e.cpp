@@ -11,7 +11,7 @@ namespace bpc::model {
 namespace detail {
 
 // Requests every tensor in the upstream state_dict order (BlendedPC point_e
-// transformer.py; spec blendedpc.md A.2.8 for the control blocks).
+// transformer.py, create_control_layers for the control blocks).
 InpaintEWeights load_inpaint_e_weights(TensorSource& src, const InpaintEConfig& cfg) {
   const int w = cfg.width, t = cfg.tokens();
   InpaintEWeights iw;
@@ -125,7 +125,7 @@ void InpaintE::prepare_guidance(std::span<const float> guidance, GuidanceCache& 
 void InpaintE::prepare_cloud(const float* guidance, GuidanceCache& cache, int cloud) {
   const int n = cfg_.n_points, t = cfg_.tokens(), w = cfg_.width;
   float* pt = cache.point_tokens_.data() + size_t(cloud) * n * w;
-  // Rows 2.. of g = tok(guidance): input_proj then ln_pre, per token (spec A.2.5).
+  // Rows 2.. of g = tok(guidance): input_proj then ln_pre, per token (BlendedPC transformer.py PointDiffusionTransformer._forward_with_cond).
   detail::point_tokens(w_.trunk.input_proj, guidance, n, pt);
   w_.trunk.ln_pre.forward(pt, n, pt);
   for (int l = 0; l < cfg_.layers; ++l) {
@@ -158,7 +158,7 @@ void InpaintE::forward(std::span<const float> x, std::span<const int> t, std::sp
   const size_t per = size_t(cfg_.in_channels) * cfg_.n_points;
   detail::check_size("guidance", guidance.size(), batch * per);
   reserve(batch);
-  // Distinct clouds only: a CFG pair duplicates its guidance (spec B.6).
+  // Distinct clouds only: a CFG pair duplicates its guidance (GuidanceCache, model/inpaint_e.hpp).
   std::vector<const float*>& distinct = s_.distinct;
   distinct.clear();  // capacity kept from reserve()
   for (int b = 0; b < batch; ++b) {

@@ -13,7 +13,7 @@ TrunkWeights load_trunk(TensorSource& src, int width) {
 }
 
 nn::BlockWeights load_plain_block(TensorSource& src, const std::string& prefix, int width) {
-  // BlendedPC's restructured blocks register attn.c_proj before attn.c_qkv (spec A.2.1).
+  // BlendedPC's restructured blocks register attn.c_proj before attn.c_qkv (BlendedPC point_e/models/transformer.py).
   nn::BlockWeights b;
   b.attn_out = src.linear(prefix + ".attn.c_proj", width, width);
   b.qkv = src.linear(prefix + ".attn.c_qkv", width, 3 * width);

@@ -1,5 +1,6 @@
-"""PyTorch networks with the upstream state_dict names, written from the specs
-(../shared/spec/pointe.md §2, §6, §7; blendedpc.md A.2, C.4, D.1). They are the
+"""PyTorch networks with the upstream state_dict names, written by this project
+(point_e/models/transformer.py, BlendedPC's control blocks, openai/CLIP clip/model.py,
+changeit3d PointcloudClassifier, fxia22 pointnet/model.py). They are the
 project's own code: only names, shapes and formulas follow upstream.
 """
 import math
@@ -11,7 +12,7 @@ import torch.nn.functional as F
 
 
 # ---------------------------------------------------------------------------------------------
-# Point-E family (pointe.md §2; BlendedPC control blocks blendedpc.md A.2)
+# Point-E family (point_e/models/transformer.py; BlendedPC control blocks)
 
 class Mlp(nn.Module):
     def __init__(self, w):
@@ -37,7 +38,7 @@ def fused_attention(qkv, heads):
 class PlainAttention(nn.Module):
     def __init__(self, w):
         super().__init__()
-        self.c_proj = nn.Linear(w, w)  # BlendedPC registers c_proj first (spec A.2.1)
+        self.c_proj = nn.Linear(w, w)  # BlendedPC registers c_proj first
         self.c_qkv = nn.Linear(w, 3 * w)
 
 
@@ -62,7 +63,7 @@ class CrossEntityAttention(nn.Module):
         self.c_kv = nn.Linear(w, 2 * w)
         self.c_q1 = nn.Linear(w, w)
         self.c_q2 = nn.Linear(w, w)
-        self.zero_conv = nn.Conv1d(tokens, tokens, 1)  # mixes token positions (spec A.2.4)
+        self.zero_conv = nn.Conv1d(tokens, tokens, 1)  # mixes token positions (BlendedPC zero_conv)
 
 
 class CtrlBlock(nn.Module):
@@ -124,7 +125,7 @@ class PointETextVec(nn.Module):
             for b in self.backbone.resblocks:
                 h = b(h)
         else:
-            g = self.tokens(guidance, ce, te)  # the same tensor for every block (spec A.2.5)
+            g = self.tokens(guidance, ce, te)  # the same tensor for every block (_forward_with_cond)
             for b in self.backbone.ctrl_resblocks:
                 h = b(h, g)
         h = self.ln_post(h)[:, 2:]
@@ -191,7 +192,7 @@ def randomize(module, seed, scale=1.0):
 
 
 # ---------------------------------------------------------------------------------------------
-# OpenAI CLIP (pointe.md §6.2, §7.1; names of clip/model.py)
+# OpenAI CLIP (names of clip/model.py)
 
 class QuickGelu(nn.Module):
     def forward(self, x):
@@ -329,7 +330,7 @@ def clip_to_hf(sd):
 
 
 # ---------------------------------------------------------------------------------------------
-# fxia22 PointNetDenseCls(k, feature_transform=False) (blendedpc.md D.1)
+# fxia22 PointNetDenseCls(k, feature_transform=False) (pointnet/model.py)
 
 class STN3d(nn.Module):
     def __init__(self):
@@ -403,7 +404,7 @@ class PointNetDenseCls(nn.Module):
 
 
 # ---------------------------------------------------------------------------------------------
-# ShapeTalk classifier (changeit3d PointcloudClassifier layout, blendedpc.md C.4)
+# ShapeTalk classifier (changeit3d models/pointcloud_classifier.py PointcloudClassifier layout)
 
 class PointNetEncoder(nn.Module):
     def __init__(self, dims=(64, 64, 128, 128, 1024)):

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """One full-size BPCDiff-shaped conversion: a Lightning .ckpt with the released shapes
 (width 512, 12 layers, 8 heads, 1024 points, cross-entity blocks with 1026x1026
-zero_convs; 93,971,028 parameters, spec blendedpc.md A.3) is generated in a temp dir,
+zero_convs; 93,971,028 parameters, as the BPCDiff checkpoints) is generated in a temp dir,
 converted with --keep-unused (the whole 376 MB state dict), loaded by the C++ InpaintE
 loader and run once (guided, cached guidance) against PyTorch; then deleted. The
 uncached and plain paths are covered at small size by test_bpcdiff.py."""
@@ -19,7 +19,7 @@ import models  # noqa: E402
 torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))
 import testlib  # noqa: E402
 
-PARAMS = 93971028  # spec A.3: 40,333,836 (base40M-textvec) + 12 x 4,469,766 (control blocks)
+PARAMS = 93971028  # BPCDiff checkpoint: 40,333,836 (base40M-textvec) + 12 x 4,469,766 (control blocks)
 
 
 def main():

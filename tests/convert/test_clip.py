@@ -22,7 +22,7 @@ def fixtures_dir():
 
 
 def byte_chars():
-    """CLIP's byte-to-unicode alphabet in id order (pointe.md §6.4), written out for the test."""
+    """CLIP's byte-to-unicode alphabet in id order (clip/simple_tokenizer.py bytes_to_unicode), written out for the test."""
     first = list(range(0x21, 0x7F)) + list(range(0xA1, 0xAD)) + list(range(0xAE, 0x100))
     rest = [b for b in range(256) if b not in first]
     return [chr(b) for b in first] + [chr(0x100 + i) for i in range(len(rest))]

@@ -3,7 +3,7 @@
 Each test builds a random-initialised checkpoint in the real upstream container
 format, runs scripts/convert.py on it, runs tools/bpc-forward (the project's C++
 loaders) on the converted file, and compares with the same network in PyTorch.
-The PyTorch networks (models.py) are the project's own, written from the specs.
+The PyTorch networks (models.py) are the project's own, written from the upstream sources' facts.
 """
 import argparse
 import json

@@ -1,5 +1,5 @@
 // The sampler against the official run recorded in fixtures/sampler/
-// (fixtures README §5): Karras sigmas, the t of every denoiser call, the Heun
+// (docs/fidelity.md): Karras sigmas, the t of every denoiser call, the Heun
 // step algebra on recorded states and denoiser outputs (no network), the
 // blending rule of the edit run, and replay of the recorded draws.
 // Every size, run, stage, step list and setting comes from the fixture files.
@@ -76,7 +76,7 @@ struct Fixture {
     return 0;
   }
 
-  // The edit run's base stage loads the copy's x_T and eps (README §5); any
+  // The edit run's base stage loads the copy's x_T and eps (BlendedPC's blending cache); any
   // run without draws of its own for a stage replays the copy's.
   std::string noise_run(const std::string& run, const std::string& stage) const {
     return noise->find(NoiseRole::x_T(run, stage)) ? run : "copy";

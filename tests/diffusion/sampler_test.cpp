@@ -116,7 +116,7 @@ TEST(HeunSampler, SixtyFourStepsMake127CallsWithTheLastStepEuler) {
   EXPECT_EQ(r.denoiser_calls, 127);
   EXPECT_EQ(model.ts.size(), 127u);
   EXPECT_EQ(r.steps_run, 64);
-  // Spec §5.6: base 1017, 1017, 1017, 1016, 1016, 1015, ...; the last call (Euler) at σ̂_63.
+  // point_e k_diffusion.py sample_heun: base 1017, 1017, 1017, 1016, 1016, 1015, ...; the last call (Euler) at σ̂_63.
   const int64_t head[] = {1017, 1017, 1017, 1016, 1016, 1015};
   for (int k = 0; k < 6; ++k) EXPECT_EQ(model.ts[k], head[k]) << k;
   AffineEps up(n, 0.1f, 0, 0, 0);

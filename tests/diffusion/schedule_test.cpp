@@ -1,5 +1,5 @@
 // Schedules, sigma -> t and the Karras ladder against hand-checked values
-// (spec pointe.md §5.1, §5.4, Appendix B) and torch bit patterns.
+// (point_e gaussian_diffusion.py get_named_beta_schedule, k_diffusion.py get_sigmas_karras) and torch bit patterns.
 #include "blendedpc/diffusion/schedule.hpp"
 
 #include <gtest/gtest.h>

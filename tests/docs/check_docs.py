@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Checks that the documentation matches the repository (ctest label docs).
 
-  links    every relative link and image path in every tracked *.md resolves to a
+  links    every relative link and image path in every *.md resolves to a
            file or folder of the repository (and a #fragment to a heading of the
            target .md file)
   cli      every `blendedpc <sub>` and option written in README.md and docs/cli.md
@@ -11,10 +11,14 @@
   history  no document, comment or file name speaks of the history of the work
            (work dates, numbered sittings, issue numbers; the word list is
            HISTORY below)
-  images   every image under docs/ is referenced by some tracked *.md
+  images   every image under docs/ is referenced by some *.md
+
+The repository's files are `git ls-files` plus untracked files git does not
+ignore (a new page counts before it is added).
 
 Usage: check_docs.py --source DIR [--blendedpc EXE] [--check NAME ...]
-Every failure is printed as FILE:LINE: what is wrong; the exit status is 1 if any.
+Every failure is printed as FILE:LINE: what is wrong; the exit status is 1 if
+any, 77 (skipped) when only the cli check was asked for and EXE is missing.
 Only the Python standard library is used.
 """
 import argparse
@@ -53,7 +57,7 @@ class Report:
 
 def tracked_files(root):
     try:
-        out = subprocess.run(["git", "-C", root, "ls-files", "-z"], capture_output=True, check=True).stdout
+        out = subprocess.run(["git", "-C", root, "ls-files", "-z", "--cached", "--others", "--exclude-standard"], capture_output=True, check=True).stdout
         files = [f for f in out.decode().split("\0") if f]
         if files:
             return sorted(f for f in files if os.path.exists(os.path.join(root, f)))
@@ -141,7 +145,7 @@ def check_links(root, files, rep):
                         rep.add(md, n, f"link '{target}' points outside the repository")
                         continue
                     if dest not in fileset and dest.rstrip("/") not in dirs:
-                        rep.add(md, n, f"link '{target}' does not resolve to a tracked file ({dest})")
+                        rep.add(md, n, f"link '{target}' does not resolve to a file of the repository ({dest})")
                         continue
                 refs.add(dest)
                 if frag and dest.endswith(".md") and dest in fileset:
@@ -154,7 +158,7 @@ def check_images(root, files, rep):
     refs = check_links(root, files, Report())
     for f in files:
         if f.startswith("docs/") and f.lower().endswith(IMAGE_EXT) and f not in refs:
-            rep.add(f, 0, "image is referenced by no tracked *.md file (reference it or delete it)")
+            rep.add(f, 0, "image is referenced by no *.md file (reference it or delete it)")
 
 
 # ---------------------------------------------------------------- CLI
@@ -243,7 +247,7 @@ def cli_sections(root, md):
 def check_cli(root, files, exe, rep):
     if not exe or not os.access(exe, os.X_OK):
         print(f"check_docs: cli check skipped: no blendedpc executable ({exe})")
-        return
+        return "skipped"
     subs, global_opts = parse_help(help_text(exe, []))
     global_opts.discard("--help")
     if not subs:
@@ -424,8 +428,9 @@ def main():
     rep = Report()
     if "links" in checks:
         check_links(root, files, rep)
+    skipped = False
     if "cli" in checks:
-        check_cli(root, files, a.blendedpc, rep)
+        skipped = check_cli(root, files, a.blendedpc, rep) == "skipped"
     if "history" in checks:
         check_history(root, files, rep, os.path.abspath(__file__))
     if "images" in checks:
@@ -435,7 +440,9 @@ def main():
     if rep.errors:
         print(f"check_docs ({', '.join(checks)}): {len(rep.errors)} problem(s)", file=sys.stderr)
         return 1
-    print(f"check_docs ({', '.join(checks)}): {len(files)} tracked files, no problems")
+    if skipped and checks == ["cli"]:
+        return 77
+    print(f"check_docs ({', '.join(checks)}): {len(files)} files, no problems")
     return 0
 
 

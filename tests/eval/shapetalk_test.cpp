@@ -1,5 +1,5 @@
 // ShapeTalk CSV rows (eval/shapetalk.hpp) on the real rows in
-// ../shared/realdata/shapetalk_restricted/csv/ (realdata/README.md §2b).
+// ../shared/realdata/shapetalk_restricted/csv/ (described in the realdata README).
 // Expected values were read off the files with Python's csv module.
 #include <fstream>
 #include <set>

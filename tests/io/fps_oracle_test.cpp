@@ -1,4 +1,4 @@
-// Input preparation of the sampler fixture (fixtures/README.md §5 steps 1-2): the ShapeTalk
+// Input preparation of the sampler fixture (BlendedPC run_inference.py, its first two steps): the ShapeTalk
 // npz loaded and mapped to the Point-E frame, then farthest-point sampled twice with the
 // recorded start indices. Sizes, uid and indices all come from the fixture files.
 #include <fstream>

@@ -81,7 +81,7 @@ TEST(RealData, SweetHome3dObjCountsGroupsAndBoundsMatchIndex) {
 }
 
 namespace {
-// One row of the fixtures README §7 table:
+// One row of the fixtures README's ShapeTalk table:
 // | chair/ShapeNet/<id>.npz | `pointcloud` | float64 | [16384,3] | (min) | (max) | max norm |
 struct ShapeTalkRow {
   std::string file;
@@ -151,7 +151,7 @@ TEST(RealData, PointEExampleNpzHave4096PointsWithRgbChannels) {
   for (const char* name : {"pc_corgi.npz", "pc_cube_stack.npz"}) {
     SCOPED_TRACE(name);
     const io::PointCloud pc = io::read_point_cloud(dir / name);
-    EXPECT_EQ(pc.size(), 4096);  // realdata README §4: coords (4096,3), R,G,B (4096,) in [0,1]
+    EXPECT_EQ(pc.size(), 4096);  // realdata README: coords (4096,3), R,G,B (4096,) in [0,1]
     ASSERT_TRUE(pc.has_rgb());
     const auto [lo, hi] = std::minmax_element(pc.rgb.data(), pc.rgb.data() + pc.rgb.size());
     EXPECT_GE(*lo, 0.0f);
@@ -164,7 +164,7 @@ TEST(RealData, PointECorgiPlyReadsItsVerticesAndUcharColours) {
   const fs::path p = bpc::testing::realdata_dir() / "pointe_examples" / "corgi.ply";
   BPC_REQUIRE_DIR(p.parent_path());
   const io::PointCloud pc = io::read_point_cloud(p);
-  EXPECT_EQ(pc.size(), 1585);  // README §4: 1585 vertices with uchar RGB, 3170 faces (skipped)
+  EXPECT_EQ(pc.size(), 1585);  // realdata README: 1585 vertices with uchar RGB, 3170 faces (skipped)
   ASSERT_TRUE(pc.has_rgb());
   // uchar colours become multiples of 1/255
   for (int64_t i = 0; i < pc.size(); ++i)
@@ -179,7 +179,7 @@ TEST(RealData, KeypointNetCloudAndMeshAgreeWithTheKeypointAnnotations) {
       bpc::testing::realdata_dir() / "keypointnet" / "03001627" / "88382b877be91b2a572f8e1c1caad99e";
   BPC_REQUIRE_DIR(dir);
   const io::PointCloud pcd = io::read_point_cloud(dir / "88382b877be91b2a572f8e1c1caad99e.pcd");
-  EXPECT_EQ(pcd.size(), 2048);  // README §5: ASCII PCD, 2048 points, x y z rgb
+  EXPECT_EQ(pcd.size(), 2048);  // realdata README: ASCII PCD, 2048 points, x y z rgb
   ASSERT_TRUE(pcd.has_rgb());
   const io::PointCloud ply = io::read_point_cloud(dir / "model_normalized.ply");
   EXPECT_EQ(ply.size(), 814);  // 814 vertices with normals and colours, 3304 faces
@@ -215,7 +215,7 @@ TEST(RealData, ShapeNetPartTextCloudReadsLabelsWithANormalsLayout) {
   io::ReadOptions ro;
   ro.xyz_columns = "xyz___l";  // x y z nx ny nz label
   const io::PointCloud pc = io::read_point_cloud(p, ro);
-  EXPECT_EQ(pc.size(), 2764);  // realdata README §3
+  EXPECT_EQ(pc.size(), 2764);  // realdata README
   std::map<int, int> count;
   for (int32_t l : pc.labels) ++count[l];
   EXPECT_EQ(count[12], 1042);  // back

@@ -1,6 +1,6 @@
 // Oracle tests: the ShapeTalk PointNet classifier (center_in_unit_sphere input,
 // logits, probabilities, FPD hooks), Class Distortion and FPD against the real
-// changeit3d code (fixtures/metrics, README §8). Sizes, pairs, sets and the
+// changeit3d code (fixtures/metrics, docs/fidelity.md). Sizes, pairs, sets and the
 // class map come from the fixture files.
 #include <gtest/gtest.h>
 

@@ -50,7 +50,7 @@ TEST_F(TinyClassifier, LoadsTheShapeTalkClassMapAndFullSizeLayout) {
   for (const auto& n : f->names())
     if (n.find("num_batches_tracked") == std::string::npos && n.find("running_") == std::string::npos)
       params += f->info(n).numel();
-  EXPECT_EQ(params, 828766);  // spec C.4, 30 classes
+  EXPECT_EQ(params, 828766);  // changeit3d PointcloudClassifier, 30 classes
 }
 
 TEST_F(TinyClassifier, ProbabilitiesSumToOneAndIgnorePointOrderPositionAndScale) {

@@ -1,6 +1,6 @@
 // CLIP image preprocessing, the CLIP vision tower, CLIP-sim and CLIP-dir
 // against fixtures/metrics (openai/CLIP + Pillow/torchvision, random weights;
-// README §8). Every size, image count and prompt comes from the files.
+// docs/fidelity.md). Every size, image count and prompt comes from the files.
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -145,7 +145,7 @@ TEST(ClipVisionOracle, ResidualStreamAndImageFeaturesMatch) {
     std::string s = "[";  // built by appends: "[" + ... trips GCC 12's false -Wrestrict (bug 105329)
     s += std::to_string(b);
     s += "]";
-    // abs 1e-4 (README §8 tolerances): rel 1e-4 of max(1, |ref|) is at most that
+    // abs 1e-4 (the fixtures' tolerance): rel 1e-4 of max(1, |ref|) is at most that
     // bound scaled; use the absolute bound directly via max|ref| <= 1 scaling.
     auto check_abs = [&](const std::string& label, const std::vector<float>& got, const std::vector<float>& ref) {
       ASSERT_EQ(got.size(), ref.size()) << label;

@@ -1,5 +1,5 @@
 // Oracle tests: ChangeIt3D's loader subsample and GD (Chamfer) against the
-// values the real changeit3d code produced (fixtures/metrics, README §8).
+// values the real changeit3d code produced (fixtures/metrics, docs/fidelity.md).
 // Every size, pair and index comes from the fixture files.
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // Oracle tests: ChangeIt3D's l-GD (Test-6: referred parts, white-list masks,
 // ignore rules, the 1e7 masked Chamfer, class score and the optional values)
-// and its part-predictor input path, against fixtures/metrics (README §8).
+// and its part-predictor input path, against fixtures/metrics (docs/fidelity.md).
 // Rows, sentences, class and sizes come from the fixture files.
 #include <gtest/gtest.h>
 

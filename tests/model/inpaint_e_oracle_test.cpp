@@ -1,5 +1,5 @@
 // Inpaint-E and plain Point-E against the upstream Python outputs in
-// fixtures/denoiser (README §3). Every size, case and the head count come
+// fixtures/denoiser (docs/fidelity.md). Every size, case and the head count come
 // from the fixture files.
 #include <cstring>
 #include <map>

@@ -1,4 +1,4 @@
-// The Point-E upsampler against fixtures/upsampler (README §4): every case,
+// The Point-E upsampler against fixtures/upsampler (docs/fidelity.md): every case,
 // with the 256 identical grid tokens carried as one token of weight 256.
 #include "blendedpc/model/upsampler.hpp"
 #include "model_test_util.hpp"

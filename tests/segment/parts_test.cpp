@@ -105,7 +105,7 @@ TEST(Parts, ExplicitPartAlwaysWinsAndIsChecked) {
 }
 
 TEST(Parts, ChangeIt3dRuleIsExactCaseSensitiveWhitespaceSplit) {
-  // spec C.8: the chair leg list lacks "legs"; exact match only.
+  // changeit3d shape_net_parts.py: the chair leg list lacks "legs"; exact match only.
   EXPECT_TRUE(changeit3d_referred_parts("chair", "the target has thin -er legs").empty());
   EXPECT_EQ(changeit3d_referred_parts("chair", "the leg is short -er"), (std::vector<int>{2}));
   EXPECT_TRUE(changeit3d_referred_parts("chair", "the Leg is short -er").empty());
@@ -203,7 +203,7 @@ TEST(Csv, ReadsTheRealShapeTalkFilesByHeaderName) {
   BPC_REQUIRE_DIR(dir);
   auto chair = read_csv(dir / "blendedpc_v0_chair_test_head20.csv");
   EXPECT_EQ(chair.header.size(), 30u);
-  EXPECT_EQ(chair.rows.size(), 20u);  // README §2b: 20 rows
+  EXPECT_EQ(chair.rows.size(), 20u);  // the realdata README: 20 rows
   EXPECT_EQ(chair.at(0, "utterance_spelled"), "the target chair has short -er legs");
   auto mac = read_csv(dir / "kcmacauley_shapetalk_preprocessed_filtered_for_shape_removal.csv");
   EXPECT_EQ(mac.header.size(), 25u);

@@ -75,9 +75,9 @@ TEST_F(PointNetTiny, TinyWeightsHaveTheFullArchitectureParameterCount) {
   EXPECT_EQ(f->kind(), "pointnet-seg");
   EXPECT_EQ(f->config()["k"], 4);
   EXPECT_EQ(f->config()["category"], "chair");
-  // spec D.1: 1,670,285 learnable (k = 4) + 8,192 BN running stats + 11 num_batches_tracked.
+  // fxia22 PointNetDenseCls: 1,670,285 learnable (k = 4) + 8,192 BN running stats + 11 num_batches_tracked.
   EXPECT_EQ(f->parameter_count(), 1670285 + 8192 + 11);
-  EXPECT_EQ(f->names().size(), 81u);  // as the fxia22 state_dict (fixtures README §6)
+  EXPECT_EQ(f->names().size(), 81u);  // as the fxia22 state_dict (pointnet/model.py)
 }
 
 TEST_F(PointNetTiny, TinyWeightsAreDeterministicPerSeed) {

@@ -1,6 +1,6 @@
 // Oracle: every case of $BLENDEDPC_FIXTURES/tokenizer/tokenizer_cases.json
 // (openai/CLIP SimpleTokenizer + clip.tokenize(truncate=True), see the
-// fixtures README §1) token-exact. Context length, special ids and vocabulary
+// docs/fidelity.md) token-exact. Context length, special ids and vocabulary
 // size come from fixture.json; the case list from the cases file.
 #include <cstdio>
 #include <fstream>

@@ -1,7 +1,7 @@
 // Unit tests of the CLIP BPE tokenizer: a tiny hand-made merges list with
 // hand-computed ids, Python's html.unescape / str.lower() / str.strip()
 // behaviour (expected values taken from CPython 3.11), the splitting regex,
-// and the spec's verified test vectors on the real merges file (skipped when
+// and test vectors checked against openai/CLIP on the real merges file (skipped when
 // the shared fixtures are absent).
 #include "blendedpc/text/tokenizer.hpp"
 
@@ -239,7 +239,7 @@ TEST(TextNormalisation, ByteToUnicodeTable) {
   EXPECT_EQ(bpc::text::byte_to_unicode(0xAE), char32_t(0xAE));
 }
 
-// Spec pointe.md §6.4 "Test vectors (verified)".
+// Test vectors checked against openai/CLIP simple_tokenizer.py.
 TEST(Tokenizer, SpecTestVectorsOnRealMerges) {
   REQUIRE_REAL_MERGES();
   const Tokenizer& t = real();

@@ -28,7 +28,7 @@ assert ch["kept_final"]["new"] == 0.5 and ch["kept_final_n"]["new"] == 2, ch
 PY
 # An unknown attribute is refused by name, before any step.
 expect_refusal "unknown attribute 'seat'" inpaint --out "$tmp/run" --resume --steps 9 --attributes all,seat
-# --small-t: that share of every batch's t below --small-t-max, all t distinct (A.8), and
+# --small-t: that share of every batch's t below --small-t-max, all t distinct (as BlendedPC's finetune.py), and
 # the batches with it off are the stream's as before; a range too small for it is refused.
 "$py" - <<'PY'
 import sys

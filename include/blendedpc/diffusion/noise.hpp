@@ -1,6 +1,6 @@
 #pragma once
-// Where the sampler's Gaussian draws come from (spec pointe.md §9.12, fixtures
-// README §5 "Random draws").
+// Where the sampler's Gaussian draws come from (torch.randn in upstream's
+// k_diffusion.py; the recorded layout is the oracle fixtures', docs/fidelity.md).
 //
 // Every draw has a role: the run ("copy", "edit", ...), the stage ("base",
 // "upsampler") and its name in the run ("x_T" or "eps_<i>"). Per stage the

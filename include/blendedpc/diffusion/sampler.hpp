@@ -1,6 +1,7 @@
 #pragma once
 // The Karras-Heun sampler of Point-E with classifier-free guidance on x0
-// (spec pointe.md §3.3, §5.5, §5.6; fixtures README §5 "The loop").
+// (point_e/diffusion/k_diffusion.py karras_sample_progressive, sample_heun,
+// GaussianToKarrasDenoiser).
 //
 // Everything is in scaled model space, batch 1, channel-first [6, N] latents
 // (x, y, z, R, G, B). Arithmetic follows torch's float32 ops one by one (no FMA
@@ -84,7 +85,7 @@ class GaussianToKarrasDenoiser : public Denoiser {
   int64_t calls_ = 0, last_t_ = -1;
 };
 
-// One stage's settings (spec §4.3, §5.7).
+// One stage's settings (point_e/diffusion/sampler.py PointCloudSampler arguments).
 struct StageConfig {
   std::string stage = "base";  // names the noise draws and the progress bar
   int steps = 64;

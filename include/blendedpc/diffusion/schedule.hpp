@@ -1,5 +1,6 @@
 #pragma once
-// Diffusion schedules and the Karras sigma ladder (spec pointe.md §5.1, §5.4, §5.5).
+// Diffusion schedules and the Karras sigma ladder (point_e/diffusion/gaussian_diffusion.py
+// get_named_beta_schedule, k_diffusion.py get_sigmas_karras).
 //
 //   Schedule s = Schedule::make(ScheduleKind::cosine);      // base model, T = 1024
 //   std::vector<float> sig = karras_sigmas(64, 1e-3, 120, 7); // 65 values, last 0

@@ -1,6 +1,6 @@
 #pragma once
-// BlendedPC's inference algorithm (Algorithm 1 as the official code runs it;
-// spec blendedpc.md A.7, fixtures README §5 "Copy run and edit run"), without
+// BlendedPC's inference algorithm (Algorithm 1 as the official code runs it:
+// BlendedPC point_e/diffusion/k_diffusion.py karras_sample_progressive), without
 // the work the official flow throws away:
 //
 //  copy pass  guidance = the full cloud (RGB 0), text "COPY"; records x_T, every

@@ -1,6 +1,6 @@
 #pragma once
-// Input preparation for an edit (BlendedPC run_inference.py; fixtures README
-// §5 "Input preparation"): the cloud in the Point-E frame, FPS to 4096 then to
+// Input preparation for an edit (BlendedPC run_inference.py):
+// the cloud in the Point-E frame, FPS to 4096 then to
 // the model's N points, and the copy guidance in encode() layout.
 #include <filesystem>
 #include <string>

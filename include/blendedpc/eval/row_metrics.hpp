@@ -5,7 +5,7 @@
 // `blendedpc metrics` reports them). Models are loaded once and kept.
 //
 // Both clouds are in the ShapeTalk frame, unnormalised (edit/pipeline.hpp maps
-// its outputs back to the input's frame; spec §C.1: no normalisation before GD).
+// its outputs back to the input's frame; changeit3d evaluate_change_it_3d.py: no normalisation before GD).
 // Every metric uses both clouds farthest-point-sampled to 2048 points
 // (metrics::fps_downsample, start from io::fps_start_index(N, seed)), as the
 // paper does for every method:

@@ -1,6 +1,6 @@
 #pragma once
-// ShapeTalk / l-ShapeTalk CSV rows for batch evaluation (spec blendedpc.md
-// §C.1, §C.7, §A.9; realdata/README.md §2b).
+// ShapeTalk / l-ShapeTalk CSV rows for batch evaluation (changeit3d
+// scripts/evaluate_change_it_3d.py; BlendedPC datasets/ for l-ShapeTalk).
 //
 //  * Columns are read by header name (segment/csv.hpp), because the real files
 //    order their last columns differently; the columns eval needs are
@@ -12,8 +12,8 @@
 //    the classes (default chair, table, lamp), in file order, the files in the
 //    order given. The selection index of a row is its position in that list.
 //  * Prompt: `utterance_spelled` by default, the text BlendedPC's training code
-//    feeds the model (shapetalk.py@bb0d7d2, spec §A.8 "Text field"), which is
-//    also what ChangeIt3D evaluates with (§C.1 step 5).
+//    feeds the model (shapetalk.py@bb0d7d2, its text field), which is
+//    also what ChangeIt3D evaluates with (evaluate_change_it_3d.py).
 //  * Part (l-ShapeTalk): the first of part_keywords, part_manually, part_llama3
 //    whose value is a part of the row's class (a part name or a one-word
 //    synonym of one, segment::part_for_word), skipping unknown / nan / empty,

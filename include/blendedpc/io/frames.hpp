@@ -2,7 +2,7 @@
 // Coordinate frames and normalisation.
 // ShapeTalk files are Y-up (ShapeNet axes); Point-E works Z-up. BlendedPC's
 // PointCloud.load_shapetalk maps P = (-z_s, x_s, y_s); the inverse (used before part
-// segmentation and metrics) is S = (P_y, P_z, -P_x). Spec blendedpc.md A.4.
+// segmentation and metrics) is S = (P_y, P_z, -P_x).
 // Normalization records a centring and scaling so a result can be mapped back to the
 // input's frame: normalized = (p - center) * scale, original = normalized / scale + center.
 #include <Eigen/Core>

@@ -1,7 +1,7 @@
 #pragma once
 // GD: Chamfer distance exactly as ChangeIt3D computes it (changeit3d
 // evaluation/generic_metrics.py chamfer_dists, losses/chamfer.py chamfer_loss on
-// ThibaultGROUEIX ChamferDistancePytorch chamfer3D; spec C.2, fixtures README §8).
+// ThibaultGROUEIX ChamferDistancePytorch chamfer3D).
 //  * dist_a[i] = min_j |b_j - a_i|^2: SQUARED distance, float32, computed as
 //    (dx*dx + dy*dy) + dz*dz with d = b_j - a_i (the kernel's order, no FMA);
 //    idx_a[i] = the first j attaining it. dist_b / idx_b with the roles swapped.

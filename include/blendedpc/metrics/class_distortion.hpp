@@ -1,6 +1,6 @@
 #pragma once
 // Class Distortion (ChangeIt3D Test-3, evaluation/generic_metrics.py
-// difference_in_probability; spec C.4): for each (source, edited) pair with
+// difference_in_probability): for each (source, edited) pair with
 // ground-truth (source) class y, |p(y | edited) - p(y | source)| under the
 // ShapeTalk shape classifier (shape_classifier.hpp); per class the mean over its
 // pairs (classes in first-appearance order, like pandas unique()); overall the

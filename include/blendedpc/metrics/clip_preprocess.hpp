@@ -1,6 +1,6 @@
 #pragma once
 // CLIP's image preprocessing, bit-exact with openai/CLIP clip/clip.py
-// _transform(n_px) on a PIL RGB image (fixtures README §8 "Preprocessing"):
+// _transform(n_px) on a PIL RGB image:
 //   1. Resize(n_px, BICUBIC): shorter side -> n_px, longer -> int(n_px * long / short)
 //      (truncated), resampled exactly as Pillow's Image.resize does on uint8:
 //      separable, horizontal pass to uint8 then vertical pass to uint8, with

@@ -1,6 +1,6 @@
 #pragma once
 // CLIP-sim and CLIP-dir (BlendedPC's evaluation; no upstream code — the
-// definitions of fixtures README §8 "Scores", which the oracle pins):
+// definitions the oracle fixtures pin, docs/fidelity.md):
 //   image_embed = encode_image(preprocess(render(cloud))) / ||.||
 //   text_embed  = encode_text(tokenize(prompt)) / ||.||
 //   CLIP-sim = cos(E_I(output), E_T(descriptive prompt))

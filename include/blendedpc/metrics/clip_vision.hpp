@@ -1,7 +1,6 @@
 #pragma once
 // The CLIP image tower: openai/CLIP clip/model.py VisionTransformer (what
-// `visual` is in ViT-B/32), CLIP.encode_image. Spec pointe.md §7.1; fixtures
-// README §8.
+// `visual` is in ViT-B/32), CLIP.encode_image.
 //
 //   x = patches(pixel_values) @ conv1^T   (conv1 [W,3,P,P], kernel = stride = P,
 //                                          patch flattened (channel, ky, kx),

@@ -1,5 +1,5 @@
 #pragma once
-// FPD, Fréchet Point-cloud Distance (ChangeIt3D Test-5, evaluation/fpd.py; spec C.5):
+// FPD, Fréchet Point-cloud Distance (ChangeIt3D Test-5, evaluation/fpd.py):
 //  * features: the shape classifier's 'fc2' hook, the 256-d output of decoder[3]
 //    BEFORE its BatchNorm/ReLU, on center_in_unit_sphere'd clouds;
 //  * mu = np.mean(act, axis=0) in float32; sigma = np.cov(act, rowvar=False), float64, unbiased;

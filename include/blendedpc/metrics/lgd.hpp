@@ -1,5 +1,5 @@
 #pragma once
-// l-GD, localized GD, in both forms (spec C.3, fixtures README §8):
+// l-GD, localized GD, in both forms:
 //  * ChangeIt3D's (all_metrics.py Test-6 + generic_metrics.py
 //    chamfer_dists_on_masked_pointclouds): per class, per row, the parts the
 //    sentence refers to (segment::changeit3d_referred_parts), white-list masks

@@ -1,8 +1,8 @@
 #pragma once
 // The ShapeTalk PointNet shape classifier used by Class Distortion and FPD:
 // changeit3d models/pointcloud_classifier.py PointcloudClassifier built by
-// model_descriptions.describe_pc_clf with the default arguments (spec C.4,
-// fixtures README §8). Fixed architecture (only the class count varies):
+// model_descriptions.describe_pc_clf with the default arguments.
+// Fixed architecture (only the class count varies):
 //   encoder.pre_pooling_feature: 5 x [Conv1d(k=1) -> BN -> ReLU], 3->64->64->128->128->1024
 //     (the last layer has a ReLU too, unlike fxia22's PointNetfeat);
 //   max over points -> feat_maxpool [1024];

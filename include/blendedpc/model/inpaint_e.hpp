@@ -18,7 +18,7 @@
 // guidance cloud only, so GuidanceCache keeps per layer
 //   C_l = zc_bias 1^T + W_l[:, 2:] c_q2(ln1_guidance(g[2:]))
 // and a call adds the rank-2 term W_l[:, 0:2] c_q2(ln1_guidance(g[0:2])) for
-// the text and time rows (spec blendedpc.md B.6): exact up to reassociation.
+// the text and time rows: exact up to reassociation (docs/performance.md).
 //
 // Config, weights (views into the mapped file) and scratch are kept apart;
 // forwards allocate nothing once the scratch fits the batch.

@@ -6,8 +6,7 @@
 //          scale (radius ~0.4), optional RGB in 0..1.
 // Outputs: an RGB Image, white background.
 //
-// Camera: BlendedPC's mitsuba scene (point_e/util/rendering.py, spec
-// blendedpc.md A.7.6): a pinhole at (1.7, 1.7, 1.7) looking at the origin,
+// Camera: BlendedPC's mitsuba scene (point_e/util/rendering.py): a pinhole at (1.7, 1.7, 1.7) looking at the origin,
 // up +z, field of view 25 degrees across the image width (mitsuba's default
 // fov_axis "x"), 740 x 740. Camera space: right = normalize(forward x up),
 // cam_up = right x forward; a point p projects to

@@ -3,7 +3,7 @@
 // fields optionally in double quotes, "" inside quotes is one quote, quoted
 // fields may hold commas and line breaks; CRLF or LF line ends; a UTF-8 BOM is
 // skipped. Columns are looked up by header name because the real files order
-// their last columns differently (realdata/README.md §2b). Lives in segment
+// their last columns differently. Lives in segment
 // (prompt -> part tests need it); eval reaches it through its dependency on
 // segment.
 #include <filesystem>

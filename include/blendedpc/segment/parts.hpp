@@ -27,7 +27,7 @@ struct Category {
   std::string parts_list() const;
 };
 
-// Every category BlendedPC knows, sofa included (in the spec's table order).
+// Every category BlendedPC knows, sofa included (in BlendedPC's CATEGORIES order).
 const std::vector<Category>& all_categories();
 // "chair, table, lamp, ..." (categories with a segmenter).
 std::string segmentable_categories_list();

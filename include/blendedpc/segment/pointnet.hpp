@@ -1,6 +1,6 @@
 #pragma once
 // PointNet part segmentation: fxia22/pointnet.pytorch PointNetDenseCls(k,
-// feature_transform=False), eval-mode forward (spec D.1, fixtures README §6),
+// feature_transform=False), eval-mode forward,
 // the network the ailia `<category>_100.onnx` files BlendedPC runs are exported from.
 //
 // Config / weights / scratch kept apart: PointNetSegConfig, PointNetSegWeights

@@ -1,5 +1,5 @@
 #pragma once
-// BlendedPC's segmentation path (spec A.5; BlendedPC point_e/util/point_cloud.py
+// BlendedPC's segmentation path (BlendedPC point_e/util/point_cloud.py
 // segment_pointcloud, add_labels, indices): Point-E frame -> ShapeTalk frame,
 // centre by the mean, scale by the max norm, PointNet, argmax, label sanity
 // check; nearest-neighbour label transfer to any other cloud; the kept/part

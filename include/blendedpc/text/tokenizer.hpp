@@ -1,7 +1,7 @@
 #pragma once
 // CLIP's byte-level BPE tokenizer (openai/CLIP clip/simple_tokenizer.py
 // SimpleTokenizer, and clip/clip.py tokenize with truncate=True as Point-E
-// calls it). Spec: shared/spec/pointe.md §6.4; fixtures README §1.
+// calls it).
 //
 // Inputs:  a UTF-8 prompt (invalid UTF-8 is an InputError).
 // Outputs: encode()   -> BPE ids without SOT/EOT, unbounded;

@@ -1,6 +1,6 @@
 #pragma once
 // safetensors files: the weight-file convention of the project
-// (../shared/design/architecture.md "Weight files").
+// (docs/architecture.md "Weight files").
 //
 // Layout: u64 little-endian header length N, N bytes of JSON
 //   {name: {"dtype", "shape", "data_offsets": [begin, end]}, "__metadata__": {str: str}},
