@@ -34,7 +34,7 @@ struct Category {
 // ".../chair/ShapeNet/<id>.npz". "" when none, or when two different ones are named.
 std::string category_named_by_path(const std::filesystem::path& p, const std::vector<std::string>& names);
 
-// Every category BlendedPC knows, sofa included (in the spec's table order).
+// Every category BlendedPC knows, sofa included (in BlendedPC's CATEGORIES order).
 const std::vector<Category>& all_categories();
 // "chair, table, lamp, ..." (categories with a segmenter).
 std::string segmentable_categories_list();
