@@ -22,6 +22,12 @@ if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
   bpc_tests(cli)
 endif()
 
+# Fuzz targets replayed over their corpus and regression inputs (label fuzz-replay), and
+# short libFuzzer runs (label fuzz).
+if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+  add_subdirectory(fuzz)
+endif()
+
 # Converter round trips (label convert): Python tests driving scripts/convert.py and tools/bpc-forward.
 if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/convert)
   add_subdirectory(convert)

@@ -8,6 +8,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 #include "blendedpc/diffusion/schedule.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -69,7 +70,9 @@ NoiseRecord NoiseRecord::load(const fs::path& noise_file, const fs::path& draws_
   auto from_json_file = [&](const fs::path& p) {
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(read_file_text(p));
+      const std::string text = read_file_text(p);
+      check_json_depth(text, p.string(), "draw list");
+      j = nlohmann::json::parse(text);
     } catch (const nlohmann::json::exception& e) {
       throw InputError(p.string(), std::string("not valid JSON: ") + e.what());
     }
@@ -82,6 +85,7 @@ NoiseRecord NoiseRecord::load(const fs::path& noise_file, const fs::path& draws_
     list_source = draws_json.string();
   } else if (file->metadata().count("draws")) {
     try {
+      check_json_depth(file->metadata().at("draws"), subject, "__metadata__ \"draws\"");
       list = nlohmann::json::parse(file->metadata().at("draws"));
     } catch (const nlohmann::json::exception& e) {
       throw InputError(subject, std::string("__metadata__ \"draws\" is not valid JSON: ") + e.what());

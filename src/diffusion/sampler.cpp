@@ -195,6 +195,12 @@ StageResult HeunSampler::run(Denoiser& denoiser, NoiseSource& noise, const Sampl
     ev.step = res.steps_run;
     if (opt.progress) opt.progress(ev);
   }
+  // A non-finite output is the model's failure (NaN weights, an extreme guidance scale),
+  // a runtime error naming the stage, not something to write out and blame a file for.
+  for (const float v : den_)
+    if (!std::isfinite(v))
+      throw Error(ev.stage + " (run " + opt.run + ")",
+                  "the model produced NaN or Inf (weights with NaN/Inf, or a guidance scale too large in magnitude)");
   // The stage's output is the last predictor x0, not x (sample_heun's final yield).
   res.den = den_;
   res.x = x_;

@@ -46,9 +46,13 @@ Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_poin
     throw InputError("input", "has " + std::to_string(cloud.size()) + " points; the model needs at least " +
                                   std::to_string(n_points) + " (sample a mesh with more points)");
   io::Coords c = cloud.coords;
+  // Checked for every frame (a ShapeTalk NPZ too, used at its own scale): finite extent
+  // within io::kMaxExtent, not a single repeated point.
+  io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
+  if (u.scale == 1.0f && (c.rowwise() - c.row(0)).cwiseAbs().maxCoeff() == 0.0f)
+    throw InputError("input", "all " + std::to_string(cloud.size()) + " points are the same point: nothing to edit");
   if (frame != InputFrame::shapetalk_npz) {
     // ShapeTalk-like scale: bbox centre at the origin, largest radius kShapeTalkRadius.
-    io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
     p.norm.center = u.center;
     p.norm.scale = u.scale * kShapeTalkRadius;
     c = p.norm.apply(c);

@@ -7,6 +7,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 #include "blendedpc/eval/row_metrics.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
@@ -101,7 +102,14 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
   const Json config = run_config(opt);
   const fs::path config_path = opt.out_dir / "eval-run.json";
   if (fs::exists(config_path)) {
-    Json old = Json::parse(read_file_text(config_path));
+    const std::string old_text = read_file_text(config_path);
+    check_json_depth(old_text, config_path.string(), "run configuration");
+    Json old;
+    try {
+      old = Json::parse(old_text);
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(config_path.string(), "run configuration is not valid JSON (" + json_error_text(e) + ")");
+    }
     if (old != config) {
       std::string diff;
       for (auto& [k, v] : config.items())

@@ -12,6 +12,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 
 namespace bpc::eval {
 
@@ -40,6 +41,7 @@ std::vector<Json> parse_lines(const std::string& text, const std::string& subjec
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     Json j;
     try {
+      check_json_depth(line, subject, "line " + std::to_string(line_no));
       j = Json::parse(line);
     } catch (const std::exception& e) {
       throw InputError(subject, "line " + std::to_string(line_no) + " is not JSON: " + e.what());

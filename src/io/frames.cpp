@@ -1,6 +1,8 @@
 #include "blendedpc/io/frames.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "blendedpc/core/error.hpp"
 
@@ -44,17 +46,30 @@ void bounding_box(const Coords& coords, Eigen::Vector3f* min, Eigen::Vector3f* m
 
 Normalization unit_sphere_normalization(const Coords& coords, Centering centering) {
   if (coords.rows() == 0) throw InputError("normalization", "point cloud is empty");
-  Normalization n;
+  // In double: float squares overflow from |x| ~ 1.8e19, and a float bbox sum from 1.7e38.
+  const Eigen::Matrix<double, Eigen::Dynamic, 3> d = coords.cast<double>();
+  Eigen::Vector3d center;
   if (centering == Centering::Mean) {
-    // mean in double: the float sum of 16k points drifts in the 4th digit
-    n.center = coords.cast<double>().colwise().mean().transpose().cast<float>();
+    center = d.colwise().mean().transpose();  // the float sum of 16k points drifts in the 4th digit
   } else {
-    Eigen::Vector3f lo, hi;
-    bounding_box(coords, &lo, &hi);
-    n.center = (lo + hi) * 0.5f;
+    center = (d.colwise().minCoeff() + d.colwise().maxCoeff()).transpose() * 0.5;
   }
-  const float max_norm = (coords.rowwise() - n.center.transpose()).rowwise().norm().maxCoeff();
-  n.scale = (max_norm > 0 && std::isfinite(max_norm)) ? 1.0f / max_norm : 1.0f;
+  Normalization n;
+  n.center = center.cast<float>();
+  const double max_norm = (d.rowwise() - n.center.cast<double>().transpose()).rowwise().norm().maxCoeff();
+  const double max_abs = d.cwiseAbs().maxCoeff();
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", max_abs);
+  if (!std::isfinite(max_norm) || max_norm > kMaxExtent || max_abs > kMaxExtent)
+    throw InputError("input", std::string("coordinates up to ") + buf + " overflow the normalisation (at most " +
+                                  "1e30 is supported); rescale the input");
+  if (max_norm == 0) return n;  // one repeated point: scale 1
+  if (max_norm < kMinExtent) {
+    std::snprintf(buf, sizeof buf, "%.3g", max_norm);
+    throw InputError("input", std::string("the points span only ") + buf +
+                                  " (at least 1e-30 is supported); rescale the input");
+  }
+  n.scale = 1.0f / float(max_norm);
   return n;
 }
 

@@ -101,7 +101,9 @@ ObjMesh read_obj_mesh(const std::filesystem::path& path) {
 }
 
 PointCloud sample_mesh(const ObjMesh& mesh, int num_points, uint64_t seed, const std::string& subject) {
-  if (num_points <= 0) throw InputError(subject, "sample count must be positive, got " + std::to_string(num_points));
+  if (num_points <= 0 || num_points > kMaxObjSamples)
+    throw InputError(subject, "sample count must be in 1.." + std::to_string(kMaxObjSamples) + ", got " +
+                                  std::to_string(num_points));
   const size_t nt = mesh.triangles.size();
   std::vector<double> cumulative(nt);
   double total = 0;

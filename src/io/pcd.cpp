@@ -1,5 +1,6 @@
 #include "blendedpc/io/pcd.hpp"
 
+#include <algorithm>
 #include <cstring>
 
 #include "blendedpc/core/error.hpp"
@@ -8,16 +9,33 @@
 
 namespace bpc::io {
 
+namespace {
+constexpr uint64_t kMaxLzfRatio = 88;
+}
+
 // liblzf format (lzf_d.c's description): a control byte c < 32 starts a literal run of c+1
 // bytes; otherwise a back reference of length (c >> 5) + 2 (c >> 5 == 7: plus the next
 // byte) at distance ((c & 31) << 8) + next byte + 1.
+//
+// One control byte plus two bytes yield at most 264 output bytes, so no valid stream
+// expands more than 88 times (kMaxLzfRatio); a declared size beyond that is refused
+// before any allocation, and the output buffer grows with what is actually produced.
 std::vector<uint8_t> lzf_decompress(std::span<const uint8_t> in, size_t expected_size,
                                     const std::string& subject) {
-  std::vector<uint8_t> out(expected_size);
-  size_t ip = 0, op = 0;
   const size_t n = in.size();
   auto corrupt = [&](const std::string& why) {
     return InputError(subject, "binary_compressed data is corrupt (" + why + ")");
+  };
+  if (uint64_t(expected_size) > uint64_t(n) * kMaxLzfRatio + 264)
+    throw corrupt("the header declares " + std::to_string(expected_size) + " bytes, more than " +
+                  std::to_string(n) + " compressed bytes can expand to");
+  std::vector<uint8_t> out(std::min<size_t>(expected_size, 4 * n + 4096));
+  size_t ip = 0, op = 0;
+  auto reserve = [&](size_t len) {  // grow (doubling, capped at the declared size) to hold len more
+    if (op + len <= out.size()) return;
+    size_t cap = out.size();
+    while (cap < op + len) cap = std::min(expected_size, std::max<size_t>(cap * 2, 4096));
+    out.resize(cap);
   };
   while (ip < n) {
     const unsigned ctrl = in[ip++];
@@ -25,6 +43,7 @@ std::vector<uint8_t> lzf_decompress(std::span<const uint8_t> in, size_t expected
       const size_t len = ctrl + 1;
       if (ip + len > n) throw corrupt("literal run past the end of the input");
       if (op + len > expected_size) throw corrupt("expands beyond the declared size");
+      reserve(len);
       std::memcpy(out.data() + op, in.data() + ip, len);
       ip += len;
       op += len;
@@ -39,11 +58,13 @@ std::vector<uint8_t> lzf_decompress(std::span<const uint8_t> in, size_t expected
       const size_t dist = ((ctrl & 31u) << 8) + in[ip++] + 1;
       if (dist > op) throw corrupt("back reference before the start of the output");
       if (op + len > expected_size) throw corrupt("expands beyond the declared size");
+      reserve(len);
       for (size_t k = 0; k < len; ++k, ++op) out[op] = out[op - dist];  // may overlap
     }
   }
   if (op != expected_size)
     throw corrupt("expanded to " + std::to_string(op) + " bytes, header says " + std::to_string(expected_size));
+  out.resize(op);
   return out;
 }
 
@@ -97,6 +118,14 @@ uint32_t packed_rgb_from_text(std::string_view tok, const Field& f, const std::s
   return uint32_t(v);
 }
 
+// SIZE and COUNT entries: range-checked before narrowing (SIZE 4294967300 is not 4).
+int header_small_int(std::string_view tok, const std::string& subject, const std::string& where) {
+  const int64_t v = detail::parse_int(tok, subject, where);
+  if (v < 0 || v > (int64_t(1) << 20))
+    throw InputError(subject, where + ": " + std::to_string(v) + " is out of range (expected 1 .. 1048576)");
+  return int(v);
+}
+
 }  // namespace
 
 PointCloud parse_pcd(std::span<const uint8_t> bytes, const std::string& subject) {
@@ -118,7 +147,7 @@ PointCloud parse_pcd(std::span<const uint8_t> bytes, const std::string& subject)
       fields.clear();
       for (size_t i = 1; i < tok.size(); ++i) fields.push_back(Field{std::string(tok[i])});
     } else if (key == "SIZE") {
-      for (size_t i = 1; i < tok.size(); ++i) sizes.push_back(int(detail::parse_int(tok[i], subject, where)));
+      for (size_t i = 1; i < tok.size(); ++i) sizes.push_back(header_small_int(tok[i], subject, where));
     } else if (key == "TYPE") {
       for (size_t i = 1; i < tok.size(); ++i) {
         if (tok[i].size() != 1 || std::string_view("FUI").find(tok[i][0]) == std::string_view::npos)
@@ -126,7 +155,7 @@ PointCloud parse_pcd(std::span<const uint8_t> bytes, const std::string& subject)
         types.push_back(tok[i][0]);
       }
     } else if (key == "COUNT") {
-      for (size_t i = 1; i < tok.size(); ++i) counts.push_back(int(detail::parse_int(tok[i], subject, where)));
+      for (size_t i = 1; i < tok.size(); ++i) counts.push_back(header_small_int(tok[i], subject, where));
     } else if (key == "WIDTH") {
       if (tok.size() < 2) throw InputError(subject, "header WIDTH: missing value");
       width = detail::parse_int(tok[1], subject, where);
@@ -245,11 +274,11 @@ throw InputError(subject, where_s() + ": " + std::to_string(tok.size()) + " valu
       if (csize > remaining - 8)
         throw InputError(subject, "binary_compressed: compressed size " + std::to_string(csize) +
                                       " exceeds the file (truncated file?)");
-      if (uint64_t(usize) != uint64_t(stride) * uint64_t(n))
+      if ((unsigned __int128)usize != (unsigned __int128)stride * uint64_t(n))
         throw InputError(subject, "binary_compressed: uncompressed size " + std::to_string(usize) +
                                       " != POINTS x point size (" + std::to_string(stride * size_t(n)) + ")");
       soa = lzf_decompress({base + 8, csize}, usize, subject);
-    } else if (uint64_t(stride) * uint64_t(n) > remaining) {
+    } else if ((unsigned __int128)stride * uint64_t(n) > remaining) {
       throw InputError(subject, "binary data truncated: " + std::to_string(n) + " points of " +
                                     std::to_string(stride) + " bytes need " + std::to_string(stride * size_t(n)) +
                                     ", file has " + std::to_string(remaining));

@@ -158,10 +158,13 @@ PointCloud parse_ply(std::span<const uint8_t> bytes, const std::string& subject)
   const bool with_rgb = has[3] && has[4] && has[5];
   const bool with_label = has[6];
   const size_t remaining = bytes.size() - lines.pos();
-  if (vertex->count > remaining)  // every vertex takes at least one byte: a count that lies
-    throw InputError(subject, "element vertex: header says " + std::to_string(vertex->count) +
-                                  " vertices but only " + std::to_string(remaining) +
-                                  " bytes follow the header (truncated file?)");
+  // Every entry of an element with properties takes at least one byte (binary) or one line
+  // (ascii), so a count beyond the bytes that follow lies; checked for every element before
+  // anything is allocated or looped over. Elements without properties hold no data.
+  for (const auto& e : elements)
+    if (!e.props.empty() && e.count > remaining)
+      throw InputError(subject, "element " + e.name + ": header says " + std::to_string(e.count) + " entries but only " +
+                                    std::to_string(remaining) + " bytes follow the header (truncated file?)");
 
   PointCloud pc;
   const int64_t n = int64_t(vertex->count);
@@ -178,6 +181,7 @@ PointCloud parse_ply(std::span<const uint8_t> bytes, const std::string& subject)
   if (format == Format::Ascii) {
     for (const auto& e : elements) {
       const bool is_vertex = &e == vertex;
+      if (e.props.empty()) continue;
       for (uint64_t i = 0; i < e.count; ++i) {
         std::string_view l;
         bool got = false;
@@ -218,6 +222,7 @@ PointCloud parse_ply(std::span<const uint8_t> bytes, const std::string& subject)
     const uint8_t* end = bytes.data() + bytes.size();
     for (const auto& e : elements) {
       const bool is_vertex = &e == vertex;
+      if (e.props.empty()) continue;
       for (uint64_t i = 0; i < e.count; ++i) {
         for (size_t k = 0; k < e.props.size(); ++k) {
           const Property& pr = e.props[k];

@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/io/obj.hpp"
 #include "blendedpc/io/pcd.hpp"
@@ -24,7 +25,7 @@ std::string lower_extension(const std::filesystem::path& path) {
 
 PointCloud read_point_cloud(const std::filesystem::path& path, const ReadOptions& options) {
   const std::string ext = lower_extension(path);
-  if (!std::filesystem::exists(path)) throw InputError(path.string(), "file not found");
+  require_regular_file(path);  // not found, a directory, a FIFO or a device: refused by type
   if (ext == ".ply") return read_ply(path);
   if (ext == ".pcd") return read_pcd(path);
   if (ext == ".xyz" || ext == ".txt" || ext == ".pts") return read_xyz(path, options.xyz_columns);

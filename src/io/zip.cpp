@@ -17,21 +17,36 @@ using detail::le64;
 constexpr uint32_t kLocalSig = 0x04034b50, kCentralSig = 0x02014b50, kEndSig = 0x06054b50;
 constexpr uint32_t kEnd64Sig = 0x06064b50, kEnd64LocSig = 0x07064b50;
 
+// Deflate cannot expand more than 1032:1 (zlib's technical notes: a 258-byte match in
+// 2 bits is the best case); a declared size beyond that is a lie and is refused before any
+// allocation. The buffer grows with the output actually produced (doubling, capped at the
+// declared size) and inflate stops there, so a stream longer than declared is an error.
+constexpr uint64_t kMaxDeflateRatio = 1032;
+
 std::vector<uint8_t> inflate_raw(const uint8_t* src, size_t n, size_t expected,
                                  const std::string& subject, const std::string& member) {
-  std::vector<uint8_t> out(expected);
+  // zlib's avail_* are 32-bit; npz members beyond 4 GiB are out of scope
+  if (n > 0xFFFFFFFFu || expected > 0xFFFFFFFFu)
+    throw InputError(subject, "member " + member + ": larger than 4 GiB is not supported");
+  if (uint64_t(expected) > uint64_t(n) * kMaxDeflateRatio + 1024)
+    throw InputError(subject, "member " + member + ": declares " + std::to_string(expected) +
+                                  " uncompressed bytes, more than its " + std::to_string(n) +
+                                  " deflate bytes can hold (corrupt archive)");
+  std::vector<uint8_t> out(std::min<size_t>(expected, 4 * n + 4096));
   z_stream zs{};
   if (inflateInit2(&zs, -MAX_WBITS) != Z_OK) throw Error(subject, "zlib inflateInit failed");
-  // zlib's avail_* are 32-bit; npz members beyond 4 GiB are out of scope
-  if (n > 0xFFFFFFFFu || expected > 0xFFFFFFFFu) {
-    inflateEnd(&zs);
-    throw InputError(subject, "member " + member + ": larger than 4 GiB is not supported");
-  }
   zs.next_in = const_cast<Bytef*>(src);
   zs.avail_in = uInt(n);
-  zs.next_out = out.data();
-  zs.avail_out = uInt(expected);
-  const int rc = inflate(&zs, Z_FINISH);
+  int rc = Z_OK;
+  while (true) {
+    const size_t produced = zs.total_out;
+    zs.next_out = out.data() + produced;
+    zs.avail_out = uInt(out.size() - produced);
+    rc = inflate(&zs, Z_FINISH);
+    if (rc == Z_STREAM_END || zs.total_out < out.size() || out.size() == expected) break;
+    if (rc != Z_BUF_ERROR && rc != Z_OK) break;
+    out.resize(std::min(expected, out.size() * 2));  // full buffer, below the declared size: grow
+  }
   const size_t produced = zs.total_out;
   inflateEnd(&zs);
   if (rc != Z_STREAM_END || produced != expected)

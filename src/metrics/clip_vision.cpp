@@ -45,7 +45,7 @@ ClipVisionEncoder::ClipVisionEncoder(std::shared_ptr<const weights::SafeTensorsF
   if (heads_override > 0)
     cfg_.heads = heads_override;
   else if (f.config().contains("heads"))
-    cfg_.heads = f.config()["heads"].get<int>();
+    cfg_.heads = f.config_int("heads", 0);
   else
     cfg_.heads = w / 64;  // openai/CLIP build_model: vision_heads = vision_width // 64
   if (cfg_.heads <= 0 || w % cfg_.heads)

@@ -105,11 +105,11 @@ ShapeClassifier ShapeClassifier::from_file(const SafeTensorsFile& f, const Shape
     throw InputError(subject, "tensor " + head + ": shape " + weights::shape_str(hi.shape) + ", expected [n_classes, 256]");
   cfg.n_classes = static_cast<int>(hi.shape[0]);
   const auto& jc = f.config();
-  if (jc.contains("n_classes") && jc["n_classes"].get<int>() != cfg.n_classes)
-    throw InputError(subject, "config n_classes = " + std::to_string(jc["n_classes"].get<int>()) + " but tensor " +
+  if (jc.contains("n_classes") && f.config_int("n_classes", 0) != cfg.n_classes)
+    throw InputError(subject, "config n_classes = " + std::to_string(f.config_int("n_classes", 0)) + " but tensor " +
                                   head + " has " + std::to_string(cfg.n_classes) + " rows");
   if (jc.contains("class_names")) {
-    cfg.class_names = jc["class_names"].get<std::vector<std::string>>();
+    cfg.class_names = f.config_strings("class_names");
     if (static_cast<int>(cfg.class_names.size()) != cfg.n_classes)
       throw InputError(subject, "config class_names lists " + std::to_string(cfg.class_names.size()) +
                                     " classes but the classifier has " + std::to_string(cfg.n_classes));

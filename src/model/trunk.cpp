@@ -71,7 +71,7 @@ int resolve_heads(const weights::SafeTensorsFile& f, int option_heads, int width
       throw InputError(f.path().string(),
                        "the number of heads is unknown: the file has no config \"heads\" in its "
                        "metadata and none was given");
-    heads = c["heads"].get<int>();
+    heads = f.config_int("heads", 0);
   }
   if (heads <= 0 || width % heads != 0)
     throw InputError(f.path().string(), "config \"heads\" = " + std::to_string(heads) +

@@ -47,9 +47,10 @@ Upsampler Upsampler::load(const std::filesystem::path& path, const LoadOptions& 
   const auto& c = f->config();
   auto config_int = [&](const char* key, int dflt) {
     if (!c.contains(key)) return dflt;
-    if (!c[key].is_number_integer() || c[key].get<int>() <= 0)
+    const int v = f->config_int(key, dflt);
+    if (v <= 0)
       throw InputError(where, std::string("config \"") + key + "\" = " + c[key].dump() + ", expected a positive integer");
-    return c[key].get<int>();
+    return v;
   };
   cfg.n_points = options.n_points > 0 ? options.n_points : config_int("n_points", cfg.n_points);
   cfg.cond_points = options.cond_points > 0 ? options.cond_points : config_int("cond_points", cfg.cond_points);

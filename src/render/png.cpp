@@ -2,6 +2,7 @@
 
 #include <png.h>
 
+#include <cerrno>
 #include <csetjmp>
 #include <cstdlib>
 #include <memory>
@@ -109,10 +110,15 @@ void write_png(const std::filesystem::path& path, const Image& image) {
     throw InputError(path.string(), "image buffer does not match its size");
   write_atomically(path, [&](const std::filesystem::path& tmp) {
     std::unique_ptr<std::FILE, FileCloser> f(std::fopen(tmp.c_str(), "wb"));
-    if (!f) throw Error(tmp.string(), "cannot open file for writing");
+    if (!f) throw_file_error(path, "cannot create the output file", errno);
     PngMessage m;
-    if (!write_png_c(f.get(), &image, &m)) throw Error(path.string(), std::string("libpng: ") + m.text);
-    if (std::fflush(f.get()) != 0 || std::ferror(f.get())) throw Error(tmp.string(), "write failed (disk full?)");
+    errno = 0;
+    if (!write_png_c(f.get(), &image, &m)) {
+      if (errno == ENOSPC || errno == EFBIG || errno == EDQUOT) throw_file_error(path, "write failed", errno);
+      throw Error(path.string(), std::string("libpng: ") + m.text);
+    }
+    if (std::fflush(f.get()) != 0 || std::ferror(f.get())) throw_file_error(path, "write failed", errno ? errno : EIO);
+    if (std::fclose(f.release()) != 0) throw_file_error(path, "write failed", errno);
   });
 }
 

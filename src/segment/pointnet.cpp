@@ -72,8 +72,8 @@ PointNetSeg PointNetSeg::from_file(const SafeTensorsFile& f, const PointNetLoadO
     throw InputError(subject, "model kind is '" + (kind.empty() ? std::string("(none)") : kind) +
                                   "', expected '" + kPointNetSegKind + "' (a PointNet part-segmentation file)");
   const auto& jc = f.config();
-  if (jc.contains("category")) cfg.category = jc["category"].get<std::string>();
-  if (jc.contains("parts")) cfg.parts = jc["parts"].get<std::vector<std::string>>();
+  cfg.category = f.config_string("category", cfg.category);
+  if (jc.contains("parts")) cfg.parts = f.config_strings("parts");
   if (!options.expected_category.empty() && (options.require_kind || !cfg.category.empty()) &&
       cfg.category != options.expected_category)
     throw InputError(subject, "model is for category '" + (cfg.category.empty() ? "(none)" : cfg.category) +
@@ -85,8 +85,8 @@ PointNetSeg PointNetSeg::from_file(const SafeTensorsFile& f, const PointNetLoadO
     throw InputError(subject, "tensor conv4.weight: shape " + weights::shape_str(c4.shape) +
                                   ", expected [k, 128, 1]");
   cfg.k = static_cast<int>(c4.shape[0]);
-  if (jc.contains("k") && jc["k"].get<int>() != cfg.k)
-    throw InputError(subject, "config k = " + std::to_string(jc["k"].get<int>()) +
+  if (jc.contains("k") && f.config_int("k", 0) != cfg.k)
+    throw InputError(subject, "config k = " + std::to_string(f.config_int("k", 0)) +
                                   " but tensor conv4.weight has " + std::to_string(cfg.k) + " output channels");
   if (!cfg.parts.empty() && static_cast<int>(cfg.parts.size()) != cfg.k)
     throw InputError(subject, "config lists " + std::to_string(cfg.parts.size()) + " parts but k = " +

@@ -85,7 +85,7 @@ PointNetSeg load_segmenter(const std::filesystem::path& models_dir, const std::s
   const Category& cat = segmentable_category(category);
   auto path = segmenter_path(models_dir, cat.name);
   if (!std::filesystem::exists(path))
-    throw Error(path.string(), "no part-segmentation model for '" + cat.name +
+    throw InputError(path.string(), "no part-segmentation model for '" + cat.name +
                                    "' (expected this file; tools/make-tiny-weights makes test ones)");
   PointNetLoadOptions opt;
   opt.expected_category = cat.name;

@@ -34,7 +34,7 @@ ClipTextEncoder::ClipTextEncoder(std::shared_ptr<const weights::SafeTensorsFile>
   if (heads_override > 0)
     cfg_.heads = heads_override;
   else if (f.config().contains("heads"))
-    cfg_.heads = f.config()["heads"].get<int>();
+    cfg_.heads = f.config_int("heads", 0);
   else
     cfg_.heads = cfg_.width / 64;  // openai/CLIP build_model: transformer_heads = width // 64
   if (cfg_.heads <= 0 || cfg_.width % cfg_.heads)

@@ -11,6 +11,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 
 namespace bpc::weights {
 
@@ -141,7 +142,8 @@ void SafeTensorsFile::fail(const std::string& what) const { throw InputError(pat
 std::shared_ptr<SafeTensorsFile> SafeTensorsFile::open(const std::filesystem::path& path) {
   std::shared_ptr<SafeTensorsFile> f(new SafeTensorsFile());
   f->path_ = path;
-  int fd = ::open(path.c_str(), O_RDONLY);
+  require_regular_file(path);  // a FIFO would block open(), a directory has no data
+  int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) throw InputError(path.string(), std::string("cannot open: ") + std::strerror(errno));
   struct stat st;
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
@@ -172,12 +174,7 @@ void SafeTensorsFile::parse() {
   if (n < 2) fail("not a safetensors file: header of " + std::to_string(n) + " bytes");
   data_start_ = 8 + n;
   const char* hb = reinterpret_cast<const char*>(map_ + 8);
-  nlohmann::json h;
-  try {
-    h = nlohmann::json::parse(hb, hb + n);
-  } catch (const std::exception& e) {
-    fail(std::string("not a safetensors file: header is not valid JSON (") + e.what() + ")");
-  }
+  const nlohmann::json h = parse_json(std::string_view(hb, n), path_.string(), "not a safetensors file: header");
   if (!h.is_object()) fail("not a safetensors file: header JSON is not an object");
   uint64_t data_size = size_ - data_start_;
   std::vector<std::pair<uint64_t, uint64_t>> spans;
@@ -225,10 +222,12 @@ void SafeTensorsFile::parse() {
       numel *= d;
       if (numel > (__int128(1) << 62)) fail(subj + ": shape too large");
     }
-    uint64_t want = uint64_t(numel) * dtype_size(info.dtype);
+    // In 128 bits: numel (<= 2^62) x element size (<= 8) cannot wrap there.
+    const unsigned __int128 want = (unsigned __int128)numel * dtype_size(info.dtype);
     if (want != info.end - info.begin)
       fail(subj + ": shape " + shape_str(info.shape) + " of " + dtype_name(info.dtype) + " needs " +
-           std::to_string(want) + " bytes but its span has " + std::to_string(info.end - info.begin));
+           (want > ~uint64_t(0) ? std::string("more than 2^64") : std::to_string(uint64_t(want))) +
+           " bytes but its span has " + std::to_string(info.end - info.begin));
     info.data = map_ + data_start_ + info.begin;
     spans.emplace_back(info.begin, info.end);
     tensors_.emplace(name, std::move(info));
@@ -250,17 +249,43 @@ void SafeTensorsFile::parse() {
   for (auto& [b, k] : by_off) order_.push_back(k);
   auto c = metadata_.find("config");
   if (c != metadata_.end()) {
-    try {
-      config_ = nlohmann::json::parse(c->second);
-    } catch (const std::exception& e) {
-      fail(std::string("__metadata__.config is not valid JSON (") + e.what() + ")");
-    }
+    config_ = parse_json(c->second, path_.string(), "__metadata__.config");
+    if (!config_.is_object())
+      fail("__metadata__.config must be a JSON object, got " + std::string(config_.type_name()));
   }
 }
 
 std::string SafeTensorsFile::kind() const {
   auto it = metadata_.find("kind");
   return it == metadata_.end() ? std::string() : it->second;
+}
+
+int SafeTensorsFile::config_int(const std::string& key, int fallback) const {
+  if (!config_.contains(key)) return fallback;
+  const auto& v = config_[key];
+  if (!v.is_number_integer() || v.get<int64_t>() < INT32_MIN || v.get<int64_t>() > INT32_MAX ||
+      (v.is_number_unsigned() && v.get<uint64_t>() > uint64_t(INT32_MAX)))
+    fail("config \"" + key + "\" = " + v.dump().substr(0, 60) + ", expected an integer");
+  return int(v.get<int64_t>());
+}
+
+std::string SafeTensorsFile::config_string(const std::string& key, const std::string& fallback) const {
+  if (!config_.contains(key)) return fallback;
+  const auto& v = config_[key];
+  if (!v.is_string()) fail("config \"" + key + "\" = " + v.dump().substr(0, 60) + ", expected a string");
+  return v.get<std::string>();
+}
+
+std::vector<std::string> SafeTensorsFile::config_strings(const std::string& key) const {
+  std::vector<std::string> r;
+  if (!config_.contains(key)) return r;
+  const auto& v = config_[key];
+  if (!v.is_array()) fail("config \"" + key + "\" = " + v.dump().substr(0, 60) + ", expected an array of strings");
+  for (const auto& e : v) {
+    if (!e.is_string()) fail("config \"" + key + "\": entry " + e.dump().substr(0, 60) + ", expected a string");
+    r.push_back(e.get<std::string>());
+  }
+  return r;
 }
 
 const TensorInfo& SafeTensorsFile::info(const std::string& name) const {

@@ -541,7 +541,9 @@ void register_bench(CLI::App& app, Context& ctx) {
   auto* sub = app.add_subcommand("bench", "Benchmark the models at full size (random weights in memory)");
   sub->add_flag("--json", o->json, "Print one JSON object");
   sub->add_flag("--edit", o->edit, "Also time a full-size edit (copy pass, edit pass from tau = 44, upsampler)");
-  sub->add_option("--steps", o->steps, "With --edit: steps run per stage; fewer than 64 are extrapolated")->capture_default_str();
+  sub->add_option("--steps", o->steps, "With --edit: steps run per stage, 1 to 64; fewer than 64 are extrapolated")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
   sub->add_option("--repeats", o->repeats, "Timed runs per forward; the best is reported")->check(CLI::PositiveNumber);
   sub->add_flag("--no-upsampler", o->skip_upsampler, "Skip the upsampler forward");
   sub->add_flag("--deviation", o->deviation,

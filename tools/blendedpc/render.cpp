@@ -36,6 +36,15 @@ int run_render(const RenderCliOptions& o) {
     throw InputError("--frame '" + o.frame + "'", "expected shapetalk (Y up: ShapeTalk, ShapeNet, most meshes) or pointe (Z up)");
   std::filesystem::path out = o.out;
   if (out.extension() != ".png") throw InputError("--out " + out.string(), "expected a .png file");
+  // The renderer holds about 16 bytes per supersampled pixel; 8192 x 8192 of them is 1 GiB.
+  constexpr int kMaxRenderSide = 8192;
+  if (o.size < 1 || o.supersample < 1 || int64_t(o.size) * o.supersample > kMaxRenderSide)
+    throw InputError("--size " + std::to_string(o.size) + " --supersample " + std::to_string(o.supersample),
+                     "expected size >= 1, supersample >= 1 and size x supersample <= " +
+                         std::to_string(kMaxRenderSide) + " pixels (the image would not fit in memory)");
+  if (int64_t(o.in.size()) * o.size * o.size > (int64_t(1) << 28))
+    throw InputError("--in (" + std::to_string(o.in.size()) + " views) --size " + std::to_string(o.size),
+                     "the tiled image would exceed 2^28 pixels; render fewer views or a smaller --size");
   render::RenderOptions ro;
   ro.width = ro.height = o.size;
   ro.radius = o.radius;

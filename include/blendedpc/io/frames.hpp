@@ -24,9 +24,16 @@ struct Normalization {
   Coords invert(const Coords& q) const;    // q / scale + center
 };
 
+// Coordinates whose normalisation is supported: |x| <= kMaxExtent and, unless every point
+// is the same, a largest distance from the centre >= kMinExtent (so that the scale and its
+// inverse are normal floats with room to spare).
+constexpr double kMaxExtent = 1e30;
+constexpr double kMinExtent = 1e-30;
+
 // Centre (by mean or bbox centre) and scale so the largest norm is 1 (unit sphere), as
-// BlendedPC does before PointNet (mean, max L2 norm). A cloud of one repeated point keeps
-// scale 1. Throws InputError when coords is empty.
+// BlendedPC does before PointNet (mean, max L2 norm), computed in double. A cloud of one
+// repeated point keeps scale 1. Throws InputError when coords is empty or outside the
+// extents above ("coordinates up to 1e+37 overflow ...; rescale the input").
 Normalization unit_sphere_normalization(const Coords& coords, Centering centering = Centering::Mean);
 
 // Bounding box of the coords (min per axis, max per axis).

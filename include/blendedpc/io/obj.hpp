@@ -35,6 +35,10 @@ ObjMesh parse_obj(std::string_view text, const std::string& subject);
 ObjMesh read_obj_mesh(const std::filesystem::path& path);
 
 // Throws InputError(subject) when the mesh has no triangle of non-zero area.
+// At most this many points are sampled from a mesh (2^24: 400 MiB of coordinates, labels
+// and colours).
+constexpr int kMaxObjSamples = 1 << 24;
+
 PointCloud sample_mesh(const ObjMesh& mesh, int num_points, uint64_t seed,
                        const std::string& subject);
 

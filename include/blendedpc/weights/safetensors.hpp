@@ -67,6 +67,11 @@ class SafeTensorsFile {
   std::string kind() const;
   // metadata "config" parsed as JSON (an empty object when absent).
   const nlohmann::json& config() const { return config_; }
+  // Typed config values: `fallback` when the key is absent; InputError naming the file and
+  // the key when the value has another type (or, for ints, lies outside int's range).
+  int config_int(const std::string& key, int fallback) const;
+  std::string config_string(const std::string& key, const std::string& fallback) const;
+  std::vector<std::string> config_strings(const std::string& key) const;  // empty when absent
 
   // Tensor names in data-offset order.
   const std::vector<std::string>& names() const { return order_; }

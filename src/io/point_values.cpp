@@ -1,0 +1,47 @@
+#include "blendedpc/io/point_values.hpp"
+
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+
+#include "blendedpc/core/error.hpp"
+#include "blendedpc/core/fileutil.hpp"
+
+namespace bpc::io {
+
+std::vector<int64_t> parse_point_ints(std::string_view text, const std::string& subject, const std::string& what,
+                                      PointValueRange range) {
+  std::vector<int64_t> v;
+  size_t line = 1;
+  std::string tok;
+  for (size_t i = 0; i < text.size();) {
+    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) {
+      if (text[i] == '\n') ++line;
+      ++i;
+    }
+    if (i >= text.size()) break;
+    size_t j = i;
+    while (j < text.size() && !std::isspace(static_cast<unsigned char>(text[j]))) ++j;
+    tok.assign(text.substr(i, j - i));
+    const std::string shown = tok.size() > 40 ? tok.substr(0, 40) + "..." : tok;
+    char* end = nullptr;
+    const double d = std::strtod(tok.c_str(), &end);
+    if (end != tok.c_str() + tok.size() || tok.find('\0') != std::string::npos || !std::isfinite(d) ||
+        d != std::floor(d))
+      throw InputError(subject, "line " + std::to_string(line) + ": '" + shown + "' is not an integer " + what);
+    if (!(d >= double(range.min) && d <= double(range.max)) || std::fabs(d) >= 9.2e18)
+      throw InputError(subject, "line " + std::to_string(line) + ": " + what + " '" + shown + "' is out of range (" +
+                                    std::to_string(range.min) + " .. " + std::to_string(range.max) + ")");
+    v.push_back(int64_t(d));
+    i = j;
+  }
+  if (v.empty()) throw InputError(subject, "no values: expected one " + what + " per point");
+  return v;
+}
+
+std::vector<int64_t> read_point_ints(const std::filesystem::path& path, const std::string& what,
+                                     PointValueRange range) {
+  return parse_point_ints(read_file_text(path), path.string(), what, range);
+}
+
+}  // namespace bpc::io
