@@ -323,7 +323,9 @@ FloatTensor SafeTensorsFile::floats(const std::string& name, const Shape& expect
     std::vector<float> v(n);
     const uint8_t* p = ti.data;
     switch (ti.dtype) {
-      case DType::F32: std::memcpy(v.data(), p, n * 4); break;
+      case DType::F32:
+        if (n) std::memcpy(v.data(), p, n * 4);  // memcpy from/to null is UB even for 0 bytes
+        break;
       case DType::F16:
         for (size_t i = 0; i < n; ++i) { uint16_t h; std::memcpy(&h, p + 2 * i, 2); v[i] = f16_to_f32(h); }
         break;
@@ -370,7 +372,7 @@ std::vector<double> SafeTensorsFile::doubles(const std::string& name, const Shap
   std::vector<double> v(n);
   if (ti.dtype == DType::F64) {
     used_.insert(name);
-    std::memcpy(v.data(), ti.data, n * 8);
+    if (n) std::memcpy(v.data(), ti.data, n * 8);
     return v;
   }
   FloatTensor f = floats(name);

@@ -16,26 +16,19 @@ namespace {
 std::string_view text_of(const uint8_t* data, size_t size) { return {reinterpret_cast<const char*>(data), size}; }
 }  // namespace
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_PLY)
 BPC_FUZZ_TARGET(ply) { bpc::io::parse_ply({data, size}, "fuzz.ply"); }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_PCD)
 BPC_FUZZ_TARGET(pcd) {
   bpc::io::parse_pcd({data, size}, "fuzz.pcd");
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_LZF)
 // The LZF decoder alone: the first 4 bytes (little-endian) are the declared size.
 BPC_FUZZ_TARGET(lzf) {
   if (size < 4) return;
   const uint32_t declared = uint32_t(data[0]) | uint32_t(data[1]) << 8 | uint32_t(data[2]) << 16 | uint32_t(data[3]) << 24;
   bpc::io::lzf_decompress({data + 4, size - 4}, declared, "fuzz.pcd");
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_XYZ)
 // The first byte picks the column layout (by count, or one of the named layouts).
 BPC_FUZZ_TARGET(xyz) {
   static const char* layouts[] = {"", "xyz", "xyzrgb", "xyznnn", "xyzl", "xyzrgbl"};
@@ -43,13 +36,9 @@ BPC_FUZZ_TARGET(xyz) {
   if (size) { ++data; --size; }
   bpc::io::parse_xyz(text_of(data, size), "fuzz.xyz", cols);
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_NPY)
 BPC_FUZZ_TARGET(npy) { bpc::io::parse_npy({data, size}, "fuzz.npy"); }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_NPZ)
 // The zip reader (stored and deflate members) and each member through the npy parser.
 BPC_FUZZ_TARGET(npz) {
   for (const auto& m : bpc::io::read_zip({data, size}, "fuzz.npz")) {
@@ -59,16 +48,11 @@ BPC_FUZZ_TARGET(npz) {
     }
   }
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_OBJ)
 // Parse, then sample a few surface points (the index checks meet the sampler).
 BPC_FUZZ_TARGET(obj) {
   const bpc::io::ObjMesh mesh = bpc::io::parse_obj(text_of(data, size), "fuzz.obj");
   bpc::io::sample_mesh(mesh, 64, 1, "fuzz.obj");
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_POINT_VALUES)
 BPC_FUZZ_TARGET(point_values) { bpc::io::parse_point_ints(text_of(data, size), "fuzz.txt", "mask value", {0, 1}); }
-#endif

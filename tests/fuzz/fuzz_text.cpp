@@ -16,16 +16,13 @@ namespace {
 std::string_view text_of(const uint8_t* data, size_t size) { return {reinterpret_cast<const char*>(data), size}; }
 }  // namespace
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_CSV)
 BPC_FUZZ_TARGET(csv) {
   const auto t = bpc::segment::parse_csv(std::string(text_of(data, size)), "fuzz.csv");
   for (const char* c : {"source_uid", "utterance"})
     if (t.has_column(c))
       for (size_t r = 0; r < t.rows.size(); ++r) (void)t.at(r, c);
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_SHAPETALK)
 // Rows of a ShapeTalk CSV (read from a scratch file, as eval does) and each row's part.
 BPC_FUZZ_TARGET(shapetalk) {
   static const std::filesystem::path path = [] {
@@ -56,9 +53,7 @@ BPC_FUZZ_TARGET(shapetalk) {
     }
   }
 }
-#endif
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_TOKENIZER)
 // A prompt (any bytes: invalid UTF-8 included) through a small BPE vocabulary.
 BPC_FUZZ_TARGET(tokenizer) {
   static const bpc::text::Tokenizer tok = bpc::text::Tokenizer::from_merges_text(
@@ -69,4 +64,3 @@ BPC_FUZZ_TARGET(tokenizer) {
   (void)bpc::text::Tokenizer::eot_index(ids);
   for (const auto id : tok.encode(prompt)) (void)tok.token_string(id);
 }
-#endif

@@ -27,7 +27,6 @@ struct Cleanup {
 };
 }  // namespace
 
-#if !defined(BPC_LIBFUZZER) || defined(BPC_FUZZ_SAFETENSORS)
 BPC_FUZZ_TARGET(safetensors) {
   static Cleanup cleanup;
   {
@@ -70,4 +69,3 @@ BPC_FUZZ_TARGET(safetensors) {
   }
   (void)st->unused_names();
 }
-#endif
