@@ -9,6 +9,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/io/zip.hpp"
@@ -37,7 +38,7 @@ bool is_edit_folder(const fs::path& dir) {
   const fs::path m = dir / "metadata.json";
   if (!fs::is_regular_file(m, ec)) return false;
   try {
-    Json j = Json::parse(read_file_text(m));
+    Json j = parse_ordered_json(read_file_text(m), m.string(), "an edit's metadata");
     return j.is_object() && j.value("tool", "") == "blendedpc";
   } catch (...) {
     return false;
@@ -279,11 +280,7 @@ int upsample_edit_folder(EditSession& session, const fs::path& dir, const Upsamp
     throw InputError(dir.string(), "has no base_stage.safetensors: only an edit run without upsampling (--no-upsample) "
                                    "can be upsampled later");
   Json meta;
-  try {
-    meta = Json::parse(read_file_text(meta_path));
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(meta_path.string(), std::string("is not JSON: ") + e.what());
-  }
+  meta = parse_ordered_json(read_file_text(meta_path), meta_path.string(), "an edit's metadata");
   const std::string where = meta_path.string();
   EditRequest req;
   InputShape in;

@@ -8,6 +8,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 #include "blendedpc/edit/postprocess.hpp"
 #include "blendedpc/io/fps.hpp"
 #include "blendedpc/io/frames.hpp"
@@ -96,9 +97,9 @@ InputShape read_input_shape(const fs::path& path, const InputReadOptions& opt) {
   Json meta;
   if (!meta_path.empty()) {
     try {
-      meta = Json::parse(read_file_text(meta_path));
-    } catch (const nlohmann::json::exception&) {
-      meta = Json();
+      meta = parse_ordered_json(read_file_text(meta_path), meta_path.string(), "an edit's metadata");
+    } catch (const InputError&) {
+      meta = Json();  // not ours: the file beside it is read as a plain input
     }
     bool ours = meta.is_object() && meta.value("tool", "") == "blendedpc" && meta.contains("files");
     bool listed = false;
@@ -591,11 +592,7 @@ std::shared_ptr<const CopyPass> EditSession::load_copy_pass(const fs::path& file
   if (it == f->metadata().end()) throw InputError(file.string(), "has no copy-pass key");
   const Json want = Json::parse(copy_key_json(shape, req));
   Json have;
-  try {
-    have = Json::parse(it->second);
-  } catch (const nlohmann::json::exception&) {
-    throw InputError(file.string(), "its copy-pass key is not JSON");
-  }
+  have = parse_ordered_json(it->second, file.string(), "the copy-pass key");
   if (have != want) {
     std::string diff;
     for (auto& [k, v] : want.items())

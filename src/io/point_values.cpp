@@ -10,47 +10,55 @@
 
 namespace bpc::io {
 
-namespace {
-constexpr double kMaxValue = 2147483647.0;
-
-int64_t checked(double d, const std::filesystem::path& p, const std::string& where, const std::string& tok,
-                const std::string& what) {
-  if (!std::isfinite(d) || d != std::floor(d) || std::fabs(d) > kMaxValue)
-    throw InputError(p.string(), where + ": '" + tok + "' is not an integer " + what);
-  return int64_t(d);
-}
-}  // namespace
-
-std::vector<int64_t> read_point_values(const std::filesystem::path& p, const std::string& what) {
+std::vector<int64_t> parse_point_ints(std::string_view text, const std::string& subject, const std::string& what,
+                                      PointValueRange range) {
   std::vector<int64_t> v;
-  if (p.extension() == ".npy") {
-    auto bytes = read_file_bytes(p);
-    auto arr = parse_npy(bytes, p.string());
-    v.reserve(arr.values.size());
-    for (size_t i = 0; i < arr.values.size(); ++i)
-      v.push_back(checked(arr.values[i], p, "element " + std::to_string(i), std::to_string(arr.values[i]), what));
-  } else {
-    const std::string text = read_file_text(p);
-    size_t line = 1;
-    for (size_t i = 0; i < text.size();) {
-      while (i < text.size() && std::isspace((unsigned char)text[i])) {
-        if (text[i] == '\n') ++line;
-        ++i;
-      }
-      if (i >= text.size()) break;
-      size_t j = i;
-      while (j < text.size() && !std::isspace((unsigned char)text[j])) ++j;
-      const std::string tok = text.substr(i, j - i);
-      char* end = nullptr;
-      double d = std::strtod(tok.c_str(), &end);
-      if (end != tok.c_str() + tok.size())
-        throw InputError(p.string(), "line " + std::to_string(line) + ": '" + tok + "' is not an integer " + what);
-      v.push_back(checked(d, p, "line " + std::to_string(line), tok, what));
-      i = j;
+  size_t line = 1;
+  std::string tok;
+  for (size_t i = 0; i < text.size();) {
+    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) {
+      if (text[i] == '\n') ++line;
+      ++i;
     }
+    if (i >= text.size()) break;
+    size_t j = i;
+    while (j < text.size() && !std::isspace(static_cast<unsigned char>(text[j]))) ++j;
+    tok.assign(text.substr(i, j - i));
+    const std::string shown = tok.size() > 40 ? tok.substr(0, 40) + "..." : tok;
+    char* end = nullptr;
+    const double d = std::strtod(tok.c_str(), &end);
+    if (end != tok.c_str() + tok.size() || tok.find('\0') != std::string::npos || !std::isfinite(d) ||
+        d != std::floor(d))
+      throw InputError(subject, "line " + std::to_string(line) + ": '" + shown + "' is not an integer " + what);
+    if (!(d >= double(range.min) && d <= double(range.max)) || std::fabs(d) >= 9.2e18)
+      throw InputError(subject, "line " + std::to_string(line) + ": " + what + " '" + shown + "' is out of range (" +
+                                    std::to_string(range.min) + " .. " + std::to_string(range.max) + ")");
+    v.push_back(int64_t(d));
+    i = j;
   }
-  if (v.empty()) throw InputError(p.string(), "no values: expected one " + what + " per point");
+  if (v.empty()) throw InputError(subject, "no values: expected one " + what + " per point");
   return v;
+}
+
+std::vector<int64_t> read_point_ints(const std::filesystem::path& path, const std::string& what,
+                                     PointValueRange range) {
+  if (path.extension() == ".npy") {
+    // A numpy array of any numeric dtype: the same whole-number and range rule per element.
+    const auto bytes = read_file_bytes(path);
+    const NpyArray a = parse_npy(bytes, path.string());
+    std::vector<int64_t> v;
+    v.reserve(a.values.size());
+    for (size_t i = 0; i < a.values.size(); ++i) {
+      const double d = a.values[i];
+      if (!std::isfinite(d) || d != std::floor(d) || !(d >= double(range.min) && d <= double(range.max)))
+        throw InputError(path.string(), "element " + std::to_string(i) + ": " + std::to_string(d) + " is not an integer " +
+                                            what + " in " + std::to_string(range.min) + " .. " + std::to_string(range.max));
+      v.push_back(int64_t(d));
+    }
+    if (v.empty()) throw InputError(path.string(), "no values: expected one " + what + " per point");
+    return v;
+  }
+  return parse_point_ints(read_file_text(path), path.string(), what, range);
 }
 
 }  // namespace bpc::io

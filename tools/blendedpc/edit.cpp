@@ -9,6 +9,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/json.hpp"
 #include "blendedpc/core/progress.hpp"
 #include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/edit/session.hpp"
@@ -108,7 +109,7 @@ std::vector<Job> plan_jobs(const EditCliOptions& o) {
         const std::string at = where + ": line " + std::to_string(ln);
         nlohmann::json j;
         try {
-          j = nlohmann::json::parse(line);
+          j = parse_json(line, at, "a prompt line");
           p.prompt = j.at("prompt").get<std::string>();
           if (j.contains("part")) {
             p.parts = j["part"].is_array() ? j["part"].get<std::vector<std::string>>()
@@ -193,8 +194,8 @@ int run_edit_cli(EditCliOptions& o, const Context& ctx) {
   ro.seed = o.seed;
   const edit::InputShape input = edit::read_input_shape(o.input, ro);
   std::optional<std::vector<int64_t>> mask, labels;
-  if (!o.mask.empty()) mask = io::read_point_values(o.mask, "0/1 mask value");
-  if (!o.labels.empty()) labels = io::read_point_values(o.labels, "part label");
+  if (!o.mask.empty()) mask = io::read_point_ints(o.mask, "0/1 mask value");
+  if (!o.labels.empty()) labels = io::read_point_ints(o.labels, "part label");
 
   ProgressBar bar(ctx.progress());
   std::map<uint64_t, edit::PreparedShape> shapes;  // by FPS seed

@@ -75,7 +75,7 @@ std::string category_from_path(const std::filesystem::path& p) {
 
 // --mask: 0/1 per source point (io::read_point_values, the reader of edit --mask).
 std::vector<int> read_mask(const std::filesystem::path& path, int64_t n) {
-  std::vector<int64_t> v = io::read_point_values(path, "0/1 mask value");
+  std::vector<int64_t> v = io::read_point_ints(path, "0/1 mask value");
   if (static_cast<int64_t>(v.size()) != n)
     throw InputError(path.string(), "mask has " + std::to_string(v.size()) + " values, expected one per source point (" +
                                         std::to_string(n) + ")");
