@@ -1,12 +1,20 @@
-cmake_minimum_required(VERSION 3.20)
+cmake_minimum_required(VERSION 3.21)  # PROJECT_IS_TOP_LEVEL
 project(blendedpc VERSION 0.1.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(BLENDEDPC_BUILD_TESTS "Build the GoogleTest suites" ON)
-option(BLENDEDPC_NATIVE "Tune for this CPU (-march=native, 256-bit vectors)" ON)
+# The CLI and the tests are built for a top-level build only, unless asked for
+# (add_subdirectory / FetchContent consumers get the libraries alone).
+option(BLENDEDPC_BUILD_TOOLS "Build the blendedpc CLI and its helper tools" ${PROJECT_IS_TOP_LEVEL})
+option(BLENDEDPC_BUILD_TESTS "Build the GoogleTest suites (needs the tools)" ${PROJECT_IS_TOP_LEVEL})
+option(BLENDEDPC_INSTALL "Install rules for the CLI, models, libraries and CMake package" ${PROJECT_IS_TOP_LEVEL})
+# OFF (the default): the distribution baseline (x86-64 / armv8-a, no -m flags
+# above it); the vector kernels are chosen at run time (nn/kernel_path.hpp).
+# ON: also tune everything else for the building CPU (-march=native).
+option(BLENDEDPC_NATIVE "Tune for this CPU (-march=native); the binary may not run on another" OFF)
 option(BLENDEDPC_SANITIZE_ADDRESS "Build with AddressSanitizer" OFF)
 option(BLENDEDPC_SANITIZE_UNDEFINED "Build with UndefinedBehaviorSanitizer" OFF)
 
@@ -17,6 +25,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# Warnings and -march are this project's own: a consumer's flags are its business.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   # GCC 12 reports Eigen's AVX-512 packet math as maybe-uninitialized wherever it is inlined
   # (GCC bug 105593, a false positive: hundreds of warnings from a dozen translation units).
@@ -26,8 +35,6 @@ if(BLENDEDPC_NATIVE)
   # Eigen's AVX-512 path measured slower than its 256-bit path on Zen 4
   # (../shared/design/performance-notes.md), so prefer 256-bit vectors.
   add_compile_options(-march=native -mprefer-vector-width=256)
-else()
-  add_compile_options(-mavx2 -mfma -mf16c)
 endif()
 if(BLENDEDPC_SANITIZE_ADDRESS)
   add_compile_options(-fsanitize=address -fno-omit-frame-pointer)
@@ -42,6 +49,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # sha256 of model files (core/fileutil.cpp)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
@@ -55,7 +63,7 @@ include(cmake/modules.cmake)
 
 # Library modules, in dependency order: bpc_module(name DEPS ...).
 # Each module is src/<name>/*.cpp with headers in include/blendedpc/<name>/.
-bpc_module(core    DEPS nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
+bpc_module(core    DEPS nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX PkgConfig::OPENBLAS OpenSSL::Crypto)
 bpc_module(weights DEPS bpc_core nlohmann_json::nlohmann_json)
 bpc_module(io      DEPS bpc_core Eigen3::Eigen ZLIB::ZLIB)
 bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
@@ -68,7 +76,14 @@ bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render)
 bpc_module(metrics DEPS bpc_nn bpc_render bpc_text bpc_segment bpc_io)
 bpc_module(eval    DEPS bpc_edit bpc_metrics)
 
-add_subdirectory(tools)
+if(BLENDEDPC_BUILD_TOOLS OR BLENDEDPC_BUILD_TESTS)
+  add_subdirectory(tools)
+endif()
+
+if(BLENDEDPC_INSTALL)
+  include(cmake/install.cmake)
+  bpc_install_modules()
+endif()
 
 if(BLENDEDPC_BUILD_TESTS)
   enable_testing()

@@ -1,7 +1,9 @@
 # bpc_module(<name> DEPS <targets...>)
-# Builds src/<name>/*.cpp into the static library bpc_<name>. A module whose
-# folder has no sources yet becomes an INTERFACE library carrying its deps, so
-# the dependency graph in the top-level CMakeLists can be written once.
+# Builds src/<name>/*.cpp into the static library bpc_<name>, exported as
+# blendedpc::<name> (an alias of that name exists in the build tree too). A
+# module whose folder has no sources yet becomes an INTERFACE library carrying
+# its deps, so the dependency graph in the top-level CMakeLists can be written
+# once. Every module is installed and exported by bpc_install_modules().
 function(bpc_module name)
   cmake_parse_arguments(M "" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${name}/*.cpp)
@@ -11,15 +13,19 @@ function(bpc_module name)
       list(APPEND existing_deps ${d})
     endif()
   endforeach()
+  set(includes $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   if(srcs)
     add_library(bpc_${name} STATIC ${srcs})
-    target_include_directories(bpc_${name} PUBLIC ${PROJECT_SOURCE_DIR}/include)
+    target_include_directories(bpc_${name} PUBLIC ${includes})
     target_link_libraries(bpc_${name} PUBLIC ${existing_deps})
   else()
     add_library(bpc_${name} INTERFACE)
-    target_include_directories(bpc_${name} INTERFACE ${PROJECT_SOURCE_DIR}/include)
+    target_include_directories(bpc_${name} INTERFACE ${includes})
     target_link_libraries(bpc_${name} INTERFACE ${existing_deps})
   endif()
+  set_target_properties(bpc_${name} PROPERTIES EXPORT_NAME ${name})
+  add_library(blendedpc::${name} ALIAS bpc_${name})
+  set_property(GLOBAL APPEND PROPERTY BPC_MODULES bpc_${name})
 endfunction()
 
 # bpc_tests(<module>)

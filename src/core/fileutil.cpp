@@ -1,5 +1,6 @@
 #include "blendedpc/core/fileutil.hpp"
 
+#include <openssl/evp.h>
 #include <unistd.h>
 
 #include <array>
@@ -59,70 +60,31 @@ void write_text_atomically(const fs::path& path, const std::string& text) {
   write_file_atomically(path, text.data(), text.size());
 }
 
-// ---- sha256 (FIPS 180-4), small and dependency-free ----
+// ---- sha256: OpenSSL's libcrypto (EVP). Measured against the FIPS 180-4
+// loop this replaced, on a 256 MiB buffer in one run (Zen 3, shared machine):
+// 332 MB/s against 36 MB/s (libcrypto uses the SHA extensions where present).
 namespace {
 struct Sha256 {
-  uint32_t h[8] = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
-                   0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
-  uint8_t buf[64];
-  size_t len = 0;
-  uint64_t total = 0;
-  static uint32_t rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
-  void block(const uint8_t* p) {
-    static const uint32_t k[64] = {
-        0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
-        0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
-        0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
-        0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
-        0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
-        0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
-        0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
-        0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-        0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
-        0xc67178f2};
-    uint32_t w[64];
-    for (int i = 0; i < 16; ++i)
-      w[i] = uint32_t(p[4 * i]) << 24 | uint32_t(p[4 * i + 1]) << 16 | uint32_t(p[4 * i + 2]) << 8 |
-             uint32_t(p[4 * i + 3]);
-    for (int i = 16; i < 64; ++i) {
-      uint32_t s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
-      uint32_t s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
-      w[i] = w[i - 16] + s0 + w[i - 7] + s1;
-    }
-    uint32_t a = h[0], b = h[1], c = h[2], d = h[3], e = h[4], f = h[5], g = h[6], hh = h[7];
-    for (int i = 0; i < 64; ++i) {
-      uint32_t S1 = rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25);
-      uint32_t ch = (e & f) ^ (~e & g);
-      uint32_t t1 = hh + S1 + ch + k[i] + w[i];
-      uint32_t S0 = rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22);
-      uint32_t mj = (a & b) ^ (a & c) ^ (b & c);
-      uint32_t t2 = S0 + mj;
-      hh = g; g = f; f = e; e = d + t1; d = c; c = b; b = a; a = t1 + t2;
-    }
-    h[0] += a; h[1] += b; h[2] += c; h[3] += d; h[4] += e; h[5] += f; h[6] += g; h[7] += hh;
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  Sha256() {
+    if (!ctx || EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr) != 1) throw Error("sha256", "libcrypto EVP init failed");
   }
+  ~Sha256() { EVP_MD_CTX_free(ctx); }
+  Sha256(const Sha256&) = delete;
+  Sha256& operator=(const Sha256&) = delete;
   void update(const uint8_t* p, size_t n) {
-    total += n;
-    while (n > 0) {
-      size_t take = std::min(n, size_t(64) - len);
-      std::memcpy(buf + len, p, take);
-      len += take; p += take; n -= take;
-      if (len == 64) { block(buf); len = 0; }
-    }
+    if (n && EVP_DigestUpdate(ctx, p, n) != 1) throw Error("sha256", "libcrypto EVP update failed");
   }
   std::string hex() {
-    uint64_t bits = total * 8;
-    uint8_t pad = 0x80;
-    update(&pad, 1);
-    uint8_t z = 0;
-    while (len != 56) update(&z, 1);
-    uint8_t lb[8];
-    for (int i = 0; i < 8; ++i) lb[i] = uint8_t(bits >> (56 - 8 * i));
-    update(lb, 8);
+    unsigned char md[EVP_MAX_MD_SIZE];
+    unsigned int len = 0;
+    if (EVP_DigestFinal_ex(ctx, md, &len) != 1 || len != 32) throw Error("sha256", "libcrypto EVP final failed");
     static const char* hx = "0123456789abcdef";
     std::string s;
-    for (uint32_t v : h)
-      for (int i = 28; i >= 0; i -= 4) s += hx[(v >> i) & 15];
+    for (unsigned int i = 0; i < len; ++i) {
+      s += hx[md[i] >> 4];
+      s += hx[md[i] & 15];
+    }
     return s;
   }
 };

@@ -13,9 +13,6 @@ namespace bpc::nn {
 
 namespace {
 constexpr int kQueryBlock = 128;  // BLAS path: scores block [128, T]
-// AVX-512 path: scores block [48, T] (768 KiB at T = 4098: L2-resident), a
-// multiple of the kernel's 12-row tiles.
-constexpr int kQueryBlockAvx = 48;
 
 int task_offsets(const AttentionSpec& spec, int h, int& ko, int& vo) {
   const int w = spec.width, dh = spec.head_dim();
@@ -44,17 +41,19 @@ void bias_and_mask(float* s, int nb, int nk, int qrow, const float* key_log_weig
 // Keys and values of every head packed once, shared by all query blocks; per
 // block: scores = q.k^T * scale (+ log weights, causal mask), exp without the
 // division, times the packed values, then each output row / its sum.
-void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float* out, AttentionScratch& scratch,
-                      int q0, int tq, const float* key_log_weight, int ldo) {
+// kern: the packed fp32 kernels of the path in effect (avx512 or avx2); bf16
+// (avx512 only) through gemm_bf16.
+void attention_packed(const detail::Fp32Kernels& kern, const AttentionSpec& spec, const float* qkv, int t, float* out,
+                      AttentionScratch& scratch, int q0, int tq, const float* key_log_weight, int ldo) {
   using namespace detail;
   const int heads = spec.heads, dh = spec.head_dim(), ld = 3 * spec.width;
   const float scale = 1.f / std::sqrt(float(dh));
-  const int block = std::min(kQueryBlockAvx, std::max(tq, 1));
+  const int block = std::min(kern.query_block, std::max(tq, 1));
   scratch.reserve(block, t);
   const bool bf16 = precision() == Precision::BF16;
   // per head: packed K then packed V, in floats (bf16: two elements a float)
-  const size_t kfl = bf16 ? (bf16_packed_elems(t, dh) + 1) / 2 : packed_b_floats(t, dh);
-  const size_t vfl = bf16 ? (bf16_packed_elems(dh, t) + 1) / 2 : packed_b_floats(dh, t);
+  const size_t kfl = bf16 ? (bf16_packed_elems(t, dh) + 1) / 2 : kern.packed_b_floats(t, dh);
+  const size_t vfl = bf16 ? (bf16_packed_elems(dh, t) + 1) / 2 : kern.packed_b_floats(dh, t);
   const size_t per_head = kfl + vfl;
   if (scratch.packed.size() < per_head * heads) scratch.packed.resize(per_head * heads);
   if (scratch.sums.size() < size_t(scratch.slots) * block) scratch.sums.resize(size_t(scratch.slots) * block);
@@ -69,8 +68,8 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
       bf16_pack_b(false, dh, t, qkv + vo, ld, reinterpret_cast<uint16_t*>(kp + kfl));
       return;
     }
-    pack_b(true, t, dh, qkv + ko, ld, kp);           // op(B) = K^T [dh, t]
-    pack_b(false, dh, t, qkv + vo, ld, kp + kfl);    // op(B) = V [t, dh]
+    kern.pack_b(true, t, dh, qkv + ko, ld, kp);         // op(B) = K^T [dh, t]
+    kern.pack_b(false, dh, t, qkv + vo, ld, kp + kfl);  // op(B) = V [t, dh]
   };
   const int nblocks = (tq + block - 1) / block;
   const int tasks = heads * nblocks;
@@ -89,15 +88,15 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
     if (bf16)
       bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kh, 0.f, s, nk);
     else
-      gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
+      kern.gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
     // the log weights are added inside the exp pass (one pass fewer over the scores) unless masked
     if (spec.causal) bias_and_mask(s, nb, nk, qrow, key_log_weight, true);
-    exp_rows_unnormalised(s, nb, nk, nk, sums, spec.causal ? nullptr : key_log_weight);
+    kern.exp_rows_unnormalised(s, nb, nk, nk, sums, spec.causal ? nullptr : key_log_weight);
     float* o = out + size_t(b0) * ldo + h * dh;
     if (bf16)
       bf16_gemm_prepacked(nb, dh, nk, dh, t, 1.f, s, nk, vh, 0.f, o, ldo);
     else
-      gemm_prepacked(nb, dh, nk, 1.f, s, nk, vb, 0.f, o, ldo);
+      kern.gemm_prepacked(nb, dh, nk, 1.f, s, nk, vb, 0.f, o, ldo);
     for (int r = 0; r < nb; ++r) {
       const float inv = 1.f / sums[r];
       float* orow = o + size_t(r) * ldo;
@@ -134,8 +133,8 @@ void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
   const int ld = 3 * w;
   if (tq < 0) tq = t - q0;
   if (!ldo) ldo = w;
-  if (detail::avx512_gemm_available()) {
-    attention_avx512(spec, qkv, t, out, scratch, q0, tq, key_log_weight, ldo);
+  if (const auto* kern = detail::attention_kernels()) {
+    attention_packed(*kern, spec, qkv, t, out, scratch, q0, tq, key_log_weight, ldo);
     return;
   }
   const float scale = 1.f / std::sqrt(float(dh));

@@ -16,6 +16,10 @@
 #include "gemm_avx512.hpp"
 #include "kernel_common.hpp"
 
+#include "blendedpc/nn/kernel_path.hpp"
+
+#if defined(__x86_64__)
+
 #include <immintrin.h>
 #include <omp.h>
 
@@ -252,23 +256,7 @@ BPC_AVX512 void exp_rows_unnormalised(float* x, int rows, int cols, int ld, floa
   }
 }
 
-bool blas_requested() {
-  static const bool blas = [] {
-    const char* v = std::getenv("BLENDEDPC_GEMM");
-    if (v == nullptr || *v == 0 || std::strcmp(v, "auto") == 0) return false;
-    if (std::strcmp(v, "blas") == 0) return true;
-    std::fprintf(stderr, "blendedpc: BLENDEDPC_GEMM=%s is not auto or blas; using auto\n", v);
-    return false;
-  }();
-  return blas;
-}
-
-bool avx512_gemm_available() {
-  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                         __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
-                         __builtin_cpu_supports("fma") && !blas_requested();
-  return ok;
-}
+bool avx512_gemm_available() { return kernel_path() == KernelPath::Avx512; }
 
 void avx512_gemm(const Gemm& g) {
   const int panels = (g.n + kNr - 1) / kNr;
@@ -315,4 +303,23 @@ void avx512_gemm(const Gemm& g) {
   }
 }
 
+const Fp32Kernels& avx512_kernels() {
+  // attention: scores blocks of 48 rows ([48, T] is 768 KiB at T = 4098: L2-resident)
+  static const Fp32Kernels k{"avx512", 48, &packed_b_floats, &pack_b, &gemm_prepacked, &exp_rows_unnormalised,
+                             &avx512_gemm};
+  return k;
+}
+
 }  // namespace bpc::nn::detail
+
+#else  // not x86-64: never selected (kernel_path_supported(Avx512) is false)
+
+namespace bpc::nn::detail {
+bool avx512_gemm_available() { return false; }
+const Fp32Kernels& avx512_kernels() {
+  static const Fp32Kernels k{"avx512", 48, nullptr, nullptr, nullptr, nullptr, nullptr};
+  return k;
+}
+}  // namespace bpc::nn::detail
+
+#endif

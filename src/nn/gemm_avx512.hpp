@@ -19,12 +19,7 @@ struct Gemm {
   const float* bias = nullptr;  // optional [n]: C = alpha * AB + beta * C + bias
 };
 
-// BLENDEDPC_GEMM=blas: the products go through BLAS in fp32 (for comparisons);
-// unset, empty or "auto": the CPU decides. Another value is reported on stderr
-// once and treated as "auto".
-bool blas_requested();
-
-// True where the CPU has AVX-512 F/BW/DQ/VL and BLAS is not requested.
+// True where the kernel path in effect (nn/kernel_path.hpp) is avx512.
 bool avx512_gemm_available();
 
 // B packed for repeated products (attention's keys and values): op(B) [k, n].
@@ -48,5 +43,25 @@ void exp_rows_unnormalised(float* x, int rows, int cols, int ld, float* sums, co
 // Runs on the OpenMP threads when called outside a parallel region, on the
 // calling thread inside one.
 void avx512_gemm(const Gemm& g);
+
+// One vector width's packed fp32 kernels (gemm_avx512.cpp, gemm_avx2.cpp), as
+// the functions above; the attention path runs on whichever set is in effect.
+struct Fp32Kernels {
+  const char* name;
+  int query_block;  // attention: query rows per scores block, a multiple of the tile rows
+  std::size_t (*packed_b_floats)(int n, int k);
+  void (*pack_b)(bool trans_b, int n, int k, const float* b, int ldb, float* dst);
+  void (*gemm_prepacked)(int m, int n, int k, float alpha, const float* a, int lda, const PackedB& bp, float beta,
+                         float* c, int ldc);
+  void (*exp_rows_unnormalised)(float* x, int rows, int cols, int ld, float* sums, const float* add);
+  void (*gemm)(const Gemm& g);
+};
+const Fp32Kernels& avx512_kernels();
+const Fp32Kernels& avx2_kernels();
+
+// The kernels of the path in effect: for nn::gemm and Linear (null: OpenBLAS)
+// and for attention (null: nn::gemm + softmax_rows).
+const Fp32Kernels* gemm_kernels();
+const Fp32Kernels* attention_kernels();
 
 }  // namespace bpc::nn::detail

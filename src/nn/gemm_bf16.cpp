@@ -13,6 +13,10 @@
 #include "gemm_bf16.hpp"
 #include "kernel_common.hpp"
 
+#include "blendedpc/nn/kernel_path.hpp"
+
+#if defined(__x86_64__)
+
 #include <immintrin.h>
 #include <omp.h>
 
@@ -204,10 +208,9 @@ void pack_all(bool trans_b, int n, int k, const float* b, int ldb, uint16_t* dst
 }  // namespace
 
 bool bf16_gemm_available() {
-  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bf16") &&
-                         !blas_requested();  // the BLAS path is fp32 only
-  return ok;
+  static const bool cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bf16");
+  return cpu && kernel_path() == KernelPath::Avx512;  // the other paths are fp32 only
 }
 
 struct Bf16Slot {
@@ -295,3 +298,31 @@ void bf16_gemm_prepacked(int m, int n, int k_used, int bn, int bk, float alpha, 
 }
 
 }  // namespace bpc::nn::detail
+
+#else  // not x86-64: no bf16 kernels; set_precision keeps fp32, so none of these runs
+
+#include <cstdio>
+#include <cstdlib>
+
+namespace bpc::nn::detail {
+struct Bf16Slot {};
+bool bf16_gemm_available() { return false; }
+std::shared_ptr<Bf16Slot> new_bf16_slot() { return std::make_shared<Bf16Slot>(); }
+[[noreturn]] static void no_bf16() {
+  std::fprintf(stderr, "blendedpc: internal error: bf16 kernels called on a CPU without them\n");
+  std::abort();
+}
+void bf16_linear(int, int, int, const float*, int, const float*, const float*, float, float*, int, Bf16Slot*) {
+  no_bf16();
+}
+void bf16_gemm(bool, bool, int, int, int, float, const float*, int, const float*, int, float, float*, int) {
+  no_bf16();
+}
+std::size_t bf16_packed_elems(int, int) { no_bf16(); }
+void bf16_pack_b(bool, int, int, const float*, int, std::uint16_t*) { no_bf16(); }
+void bf16_gemm_prepacked(int, int, int, int, int, float, const float*, int, const std::uint16_t*, float, float*, int) {
+  no_bf16();
+}
+}  // namespace bpc::nn::detail
+
+#endif

@@ -1,11 +1,13 @@
 #pragma once
 // Internal: what the fp32 (gemm_avx512.cpp) and bf16 (gemm_bf16.cpp) kernels
 // share: the blocking, the scratch buffer, and the store of a register tile.
-#include <immintrin.h>
-
 #include <cstddef>
 #include <cstdlib>
 #include <new>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 #define BPC_AVX512 __attribute__((target("avx512f,avx512bw,avx512dq,avx512vl,fma")))
 
@@ -39,6 +41,7 @@ struct AlignedBuf {
   ~AlignedBuf() { std::free(p); }
 };
 
+#if defined(__x86_64__)
 // In-register transpose of a 16 x 16 block: r[i] lane j <- r[j] lane i.
 BPC_AVX512 inline void transpose16(__m512* r) {
   __m512 t[16];
@@ -95,5 +98,6 @@ struct TileStore {
     _mm512_mask_storeu_ps(cr + 16, m1, r1);
   }
 };
+#endif  // __x86_64__
 
 }  // namespace bpc::nn::detail

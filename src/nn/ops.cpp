@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/nn/kernel_path.hpp"
 #include "gemm_avx512.hpp"
 #include "gemm_bf16.hpp"
 
@@ -26,6 +27,9 @@ namespace bpc::nn {
 // are the same whatever the thread count.
 constexpr int kGemmRowChunk = 256;
 
+// The avx2 path's products: our kernel (gemm_avx2.cpp) or OpenBLAS.
+constexpr bool kAvx2OwnGemm = true;
+
 extern "C" char* openblas_get_corename(void);
 
 namespace {
@@ -35,11 +39,36 @@ std::atomic<Precision> g_precision{Precision::F32};
 void set_precision(Precision p) {
   g_precision = p == Precision::BF16 && detail::bf16_gemm_available() ? Precision::BF16 : Precision::F32;
 }
-Precision precision() { return g_precision.load(std::memory_order_relaxed); }
+Precision precision() {
+  // bf16 runs on the avx512 path only (a test or bench may force another path after set_precision)
+  const Precision p = g_precision.load(std::memory_order_relaxed);
+  return p == Precision::BF16 && detail::bf16_gemm_available() ? Precision::BF16 : Precision::F32;
+}
 const char* precision_name(Precision p) { return p == Precision::BF16 ? "bf16" : "fp32"; }
 
+namespace detail {
+const Fp32Kernels* gemm_kernels() {
+  switch (kernel_path()) {
+    case KernelPath::Avx512: return &avx512_kernels();
+    // Our AVX2 product against OpenBLAS 0.3.21's Haswell sgemm on Zen 3 (2
+    // threads, `blendedpc bench` in one run): see kAvx2OwnGemm.
+    case KernelPath::Avx2: return kAvx2OwnGemm ? &avx2_kernels() : nullptr;
+    case KernelPath::Portable: return nullptr;
+  }
+  return nullptr;
+}
+const Fp32Kernels* attention_kernels() {
+  switch (kernel_path()) {
+    case KernelPath::Avx512: return &avx512_kernels();
+    case KernelPath::Avx2: return &avx2_kernels();
+    case KernelPath::Portable: return nullptr;
+  }
+  return nullptr;
+}
+}  // namespace detail
+
 std::string gemm_backend() {
-  if (detail::avx512_gemm_available()) return "avx512";
+  if (const auto* k = detail::gemm_kernels()) return k->name;
   const char* core = openblas_get_corename();
   return std::string("openblas-") + (core ? core : "?");
 }
@@ -47,8 +76,8 @@ std::string gemm_backend() {
 void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc) {
   if (m == 0 || n == 0) return;
-  if (detail::avx512_gemm_available()) {
-    detail::avx512_gemm({trans_a, trans_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc});
+  if (const auto* kern = detail::gemm_kernels()) {
+    kern->gemm({trans_a, trans_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc});
     return;
   }
   const int chunks = (m + kGemmRowChunk - 1) / kGemmRowChunk;
@@ -104,9 +133,8 @@ void Linear::forward(const float* x, int nrows, float* y, bool accumulate, int l
     detail::bf16_linear(nrows, out, in, x, ldx, weight, bias, accumulate ? 1.f : 0.f, y, ldy, bf16.get());
     return;
   }
-  if (detail::avx512_gemm_available()) {  // the bias is added in the kernel: y is written once
-    detail::Gemm g{false, true, nrows, out, in, 1.f, x, ldx, weight, in, accumulate ? 1.f : 0.f, y, ldy, bias};
-    detail::avx512_gemm(g);
+  if (const auto* kern = detail::gemm_kernels()) {  // the bias is added in the kernel: y is written once
+    kern->gemm({false, true, nrows, out, in, 1.f, x, ldx, weight, in, accumulate ? 1.f : 0.f, y, ldy, bias});
     return;
   }
   if (bias) {

@@ -243,7 +243,8 @@ TEST(Gemm, MatchesTheDefinitionForEveryShapeAndTransposition) {
 // A read in place and A packed are the same fused multiply-adds in the same
 // order: the same bits.
 TEST(Gemm, PackedAndInPlaceAGiveTheSameBits) {
-  if (gemm_backend() != "avx512") GTEST_SKIP() << "a property of our AVX-512 kernel; backend " << gemm_backend();
+  if (gemm_backend() != "avx512" && gemm_backend() != "avx2")
+    GTEST_SKIP() << "a property of our own kernels; backend " << gemm_backend();
   const int m = 150, n = 70, k = 700;
   std::vector<float> first;
   for (int lda : {k + 3, 1024}) {
