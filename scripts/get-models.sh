@@ -24,7 +24,9 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 PY=/usr/bin/python3
 
-models="${BLENDEDPC_MODELS:-$root/data/models}"
+# a checkout: data/models; installed (<prefix>/share/blendedpc/scripts): ../models
+if [ -d "$root/data" ]; then default_models="$root/data/models"; else default_models="$root/models"; fi
+models="${BLENDEDPC_MODELS:-$default_models}"
 categories="chair table lamp"
 downloads=""
 from_dir=""

@@ -3,14 +3,28 @@
 # Idempotent: installs only what is missing; runs 'apt-get update' once if needed.
 set -euo pipefail
 
+# One package a line, with what it is for. Cross-compiling for arm64 (qemu-user,
+# g++-aarch64-linux-gnu, the :arm64 -dev packages) is scripts/test-arm64.sh's
+# own business: it installs those itself.
 pkgs=(
-  build-essential cmake pkg-config
-  libeigen3-dev libflann-dev libcli11-dev nlohmann-json3-dev libgtest-dev
-  zlib1g-dev libpng-dev libopenblas-dev
-  python3-torch python3-numpy python3-onnx
+  build-essential       # the C++20 compiler and make
+  cmake                 # the build
+  pkg-config            # finds OpenBLAS (and blendedpc.pc for consumers)
+  libeigen3-dev         # small dense linear algebra, vectorised activations (header-only)
+  libcli11-dev          # the command line (header-only)
+  nlohmann-json3-dev    # JSON: configs, reports, fixtures (header-only)
+  libgtest-dev          # the unit, oracle and CLI tests
+  zlib1g-dev            # .npz / zip readers (inflate)
+  libpng-dev            # blendedpc render
+  libopenblas-dev       # sgemm (the portable kernel path; its own CPU dispatch)
+  libssl-dev            # sha256 of model and CSV files (libcrypto EVP)
+  liblzf-dev            # tests only: writes real LZF streams for PCD binary_compressed
+  help2man              # the man page generated from --help (optional: skipped if absent)
+  python3-torch         # converters (scripts/convert.py) and test tools
+  python3-numpy         # converters, test tools, the compressed .npz test input
+  python3-onnx          # convert.py pointnet-onnx (ailia's PointNet .onnx) and its test
 )
-# Optional extras for the Slurm test (issue: batch evaluation) are added by
-# that test's own setup step.
+# The Slurm test's extras are installed by that test's own setup step.
 
 missing=()
 for p in "${pkgs[@]}"; do

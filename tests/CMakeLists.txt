@@ -17,6 +17,32 @@ foreach(m core weights io nn text model diffusion render segment edit metrics ev
   endif()
 endforeach()
 
+# tests/io/compressed_real_test.cpp: LZF streams from liblzf itself (test only;
+# the test skips without it).
+find_package(liblzf CONFIG QUIET)
+if(TARGET test_io AND TARGET liblzf::liblzf)
+  target_link_libraries(test_io PRIVATE liblzf::liblzf)
+  target_compile_definitions(test_io PRIVATE BLENDEDPC_HAVE_LIBLZF)
+endif()
+
+# Install into a temporary prefix; run the installed binary; build a consumer
+# with find_package(blendedpc) and pkg-config (label install).
+if(BLENDEDPC_INSTALL AND TARGET blendedpc AND TARGET make-tiny-weights AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME install.PrefixRunsAndBuildsAConsumer
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                   $<TARGET_FILE:make-tiny-weights> ${CMAKE_COMMAND})
+  set_tests_properties(install.PrefixRunsAndBuildsAConsumer PROPERTIES LABELS "install" TIMEOUT 1800)
+endif()
+
+# BLENDEDPC_KERNEL: an unknown path, or one this CPU lacks, is refused at start-up (exit 2, a clear message).
+if(TARGET blendedpc)
+  add_test(NAME cli.KernelSwitchRejectsAnUnknownPath
+           COMMAND ${CMAKE_COMMAND} -E env BLENDEDPC_KERNEL=sse1 ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:blendedpc>
+                   info x.safetensors)
+  set_tests_properties(cli.KernelSwitchRejectsAnUnknownPath PROPERTIES LABELS "tiny;cli" WILL_FAIL FALSE
+                       PASS_REGULAR_EXPRESSION "blendedpc: error: BLENDEDPC_KERNEL: 'sse1' is not one of auto, portable, avx2, avx512")
+endif()
+
 # CLI tests (label cli / tiny) run the real executable.
 if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
   bpc_tests(cli)

@@ -28,6 +28,7 @@ bool has_avx512() { return false; }
 #endif
 
 constexpr int kUnset = -1;
+std::atomic<int> g_own_gemm{kUnset};
 std::atomic<int> g_path{kUnset};
 std::mutex g_init;
 
@@ -98,6 +99,18 @@ void set_kernel_path(KernelPath p) {
     throw InputError("kernel path", std::string(kernel_path_name(p)) + " is not supported by this CPU (it has: " +
                                         cpu_features() + ")");
   g_path.store(int(p), std::memory_order_release);
+}
+
+void set_avx2_own_gemm(bool own) { g_own_gemm.store(own ? 1 : 0, std::memory_order_release); }
+
+bool avx2_own_gemm() {
+  int v = g_own_gemm.load(std::memory_order_acquire);
+  if (v == kUnset) {
+    const char* g = std::getenv("BLENDEDPC_GEMM");
+    v = g && std::strcmp(g, "own") == 0 ? 1 : 0;
+    g_own_gemm.store(v, std::memory_order_release);
+  }
+  return v == 1;
 }
 
 std::string cpu_features() {

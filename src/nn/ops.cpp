@@ -27,9 +27,6 @@ namespace bpc::nn {
 // are the same whatever the thread count.
 constexpr int kGemmRowChunk = 256;
 
-// The avx2 path's products: our kernel (gemm_avx2.cpp) or OpenBLAS.
-constexpr bool kAvx2OwnGemm = true;
-
 extern "C" char* openblas_get_corename(void);
 
 namespace {
@@ -50,9 +47,10 @@ namespace detail {
 const Fp32Kernels* gemm_kernels() {
   switch (kernel_path()) {
     case KernelPath::Avx512: return &avx512_kernels();
-    // Our AVX2 product against OpenBLAS 0.3.21's Haswell sgemm on Zen 3 (2
-    // threads, `blendedpc bench` in one run): see kAvx2OwnGemm.
-    case KernelPath::Avx2: return kAvx2OwnGemm ? &avx2_kernels() : nullptr;
+    // OpenBLAS 0.3.21's Zen sgemm against our AVX2 GEMM, in one run on a
+    // shared 2-core Zen 3 ([1026, 512] x [512, 1536], bench --paths): about
+    // 1.6x faster, so it is the default (avx2_own_gemm() picks ours).
+    case KernelPath::Avx2: return avx2_own_gemm() ? &avx2_kernels() : nullptr;
     case KernelPath::Portable: return nullptr;
   }
   return nullptr;
@@ -68,7 +66,7 @@ const Fp32Kernels* attention_kernels() {
 }  // namespace detail
 
 std::string gemm_backend() {
-  if (const auto* k = detail::gemm_kernels()) return k->name;
+  if (const auto* k = detail::gemm_kernels()) return k->name;  // "avx512" or "avx2"
   const char* core = openblas_get_corename();
   return std::string("openblas-") + (core ? core : "?");
 }

@@ -199,7 +199,7 @@ TEST(EditCli, BadInputGivesClearErrorsAndExitTwo) {
   }
   struct Case { std::string extra, expect; };
   std::vector<Case> cases = {
-      {"--part leg --labels " + (dir / "labels.txt").string() + " --mode sideways", "unknown mode"},
+      {"--part leg --labels " + (dir / "labels.txt").string() + " --mode sideways", "sideways not in"},
       {"--part leg --labels " + (dir / "labels.txt").string() + " --t-r 65", "--t-r"},
       {"--mask " + (dir / "zeros.txt").string(), "nothing to edit"},
       {"--mask " + (dir / "ones.txt").string(), "covers every point"},

@@ -28,15 +28,30 @@ std::vector<float> randv(size_t n, uint32_t seed, float scale = 1.f) {
   return v;
 }
 
-// Sets a path for one test, then the one in effect before.
+// Sets a path (and, for avx2, whose products) for one test, then the ones in
+// effect before.
 struct PathGuard {
   KernelPath keep = kernel_path();
-  explicit PathGuard(KernelPath p) { set_kernel_path(p); }
+  bool keep_own = avx2_own_gemm();
+  explicit PathGuard(KernelPath p, bool own_gemm = false) {
+    set_kernel_path(p);
+    set_avx2_own_gemm(own_gemm);
+  }
   ~PathGuard() {
     set_kernel_path(keep);
+    set_avx2_own_gemm(keep_own);
     bpc::set_num_threads(0);
   }
 };
+
+// A path and, on avx2, whether the products are ours (gemm_avx2.cpp) or OpenBLAS's.
+struct Variant {
+  KernelPath path;
+  bool own_gemm;
+};
+std::string variant_name(const Variant& v) {
+  return std::string(kernel_path_name(v.path)) + (v.own_gemm ? "_own_gemm" : "");
+}
 
 // What each path computes on the same inputs (a product with bias, attention
 // with key log weights and a causal one), for the comparisons across paths.
@@ -82,18 +97,18 @@ double max_rel(const std::vector<float>& a, const std::vector<float>& b) {
   return w;
 }
 
-class KernelPaths : public ::testing::TestWithParam<KernelPath> {
+class KernelPaths : public ::testing::TestWithParam<Variant> {
  protected:
   void SetUp() override {
-    if (!kernel_path_supported(GetParam()))
-      GTEST_SKIP() << kernel_path_name(GetParam()) << " kernels: not on this CPU (" << cpu_features() << ")";
+    if (!kernel_path_supported(GetParam().path))
+      GTEST_SKIP() << kernel_path_name(GetParam().path) << " kernels: not on this CPU (" << cpu_features() << ")";
   }
 };
 
 // C = alpha op(A) op(B) + beta C against the definition in double, every
 // transposition, tails in M, N and K.
 TEST_P(KernelPaths, GemmMatchesTheDefinition) {
-  PathGuard g(GetParam());
+  PathGuard g(GetParam().path, GetParam().own_gemm);
   struct Case {
     int m, n, k;
   };
@@ -129,7 +144,7 @@ TEST_P(KernelPaths, GemmMatchesTheDefinition) {
 
 // Attention against the definition in double (softmax over all keys).
 TEST_P(KernelPaths, AttentionMatchesTheDefinition) {
-  PathGuard g(GetParam());
+  PathGuard g(GetParam().path, GetParam().own_gemm);
   const int t = 77, w = 32, heads = 2, dh = w / heads;
   auto qkv = randv(size_t(t) * 3 * w, 9);
   std::vector<float> out(size_t(t) * w);
@@ -157,9 +172,26 @@ TEST_P(KernelPaths, AttentionMatchesTheDefinition) {
   EXPECT_LT(worst, 2e-6);
 }
 
+// Our kernels read A in place, or pack it first where its rows are a multiple
+// of 4 KiB apart: the same fused multiply-adds in the same order, the same bits.
+TEST_P(KernelPaths, PackedAndInPlaceAGiveTheSameBits) {
+  PathGuard g(GetParam().path, GetParam().own_gemm);
+  if (gemm_backend().rfind("openblas", 0) == 0) GTEST_SKIP() << "products through " << gemm_backend();
+  const int m = 150, n = 70, k = 700;
+  auto a0 = randv(size_t(m) * k, 5), b = randv(size_t(n) * k, 6);
+  std::vector<std::vector<float>> got;
+  for (int lda : {k + 3, 1024}) {
+    std::vector<float> a(size_t(m) * lda, 0.f), c(size_t(m) * n);
+    for (int i = 0; i < m; ++i) std::copy(a0.begin() + size_t(i) * k, a0.begin() + size_t(i + 1) * k, a.begin() + size_t(i) * lda);
+    gemm(false, true, m, n, k, 1.f, a.data(), lda, b.data(), k, 0.f, c.data(), n);
+    got.push_back(c);
+  }
+  EXPECT_EQ(got[0], got[1]);
+}
+
 // The thread count changes who computes a piece, never the pieces.
 TEST_P(KernelPaths, IdenticalForAnyThreadCount) {
-  PathGuard g(GetParam());
+  PathGuard g(GetParam().path, GetParam().own_gemm);
   std::vector<Outputs> runs;
   for (int threads : {1, 2, 3}) {
     bpc::set_num_threads(threads);
@@ -179,23 +211,25 @@ TEST_P(KernelPaths, IdenticalForAnyThreadCount) {
 // (measured on Zen 3, avx2 against portable: 1.4e-7, a twentieth of it). Attention outputs are convex
 // combinations of values ~ 1 over dot products of 32 terms: 2e-6 of 1 + |x|.
 TEST(KernelPathsAgree, WithinRoundingOfEachOther) {
-  std::vector<std::pair<KernelPath, Outputs>> got;
-  for (KernelPath p : {KernelPath::Portable, KernelPath::Avx2, KernelPath::Avx512}) {
-    if (!kernel_path_supported(p)) continue;
-    PathGuard g(p);
-    got.emplace_back(p, run_all());
+  std::vector<std::pair<Variant, Outputs>> got;
+  for (Variant v : {Variant{KernelPath::Portable, false}, Variant{KernelPath::Avx2, false},
+                    Variant{KernelPath::Avx2, true}, Variant{KernelPath::Avx512, false}}) {
+    if (!kernel_path_supported(v.path)) continue;
+    PathGuard g(v.path, v.own_gemm);
+    got.emplace_back(v, run_all());
   }
   ASSERT_FALSE(got.empty());
   if (got.size() == 1) GTEST_SKIP() << "only the portable path on this CPU";
   const Outputs& ref = got[0].second;  // portable
   for (size_t i = 1; i < got.size(); ++i) {
-    const char* name = kernel_path_name(got[i].first);
+    const std::string name = variant_name(got[i].first);
     double worst = 0;
     for (size_t e = 0; e < ref.linear.size(); ++e)
       worst = std::max(worst, std::fabs(double(got[i].second.linear[e]) - ref.linear[e]) / ref.linear_mag[e]);
-    std::printf("[ paths ] %s vs portable: products max |d| / sum|terms| = %.3g\n", name, worst);
+    std::printf("[ paths ] %s vs portable: products max |d| / sum|terms| = %.3g\n", name.c_str(), worst);
     EXPECT_LT(worst, 2 * std::ldexp(1.0, -24) * std::sqrt(double(kK))) << name << " linear";
-    EXPECT_NE(got[i].second.linear, ref.linear) << name << ": another path should round differently somewhere";
+    if (got[i].first.own_gemm || got[i].first.path == KernelPath::Avx512)  // OpenBLAS otherwise: the same products
+      EXPECT_NE(got[i].second.linear, ref.linear) << name << ": another path should round differently somewhere";
     EXPECT_LT(max_rel(got[i].second.attn, ref.attn), 2e-6) << name << " attention";
     EXPECT_LT(max_rel(got[i].second.causal, ref.causal), 2e-6) << name << " causal attention";
     EXPECT_NE(got[i].second.attn, ref.attn) << name << ": another path should round differently somewhere";
@@ -216,7 +250,9 @@ TEST(KernelPathsAgree, UnsupportedPathIsRefusedWithTheCpuFeatures) {
   EXPECT_TRUE(kernel_path_supported(best_kernel_path()));
 }
 
-INSTANTIATE_TEST_SUITE_P(All, KernelPaths, ::testing::Values(KernelPath::Portable, KernelPath::Avx2, KernelPath::Avx512),
-                         [](const auto& info) { return std::string(kernel_path_name(info.param)); });
+INSTANTIATE_TEST_SUITE_P(All, KernelPaths,
+                         ::testing::Values(Variant{KernelPath::Portable, false}, Variant{KernelPath::Avx2, false},
+                                           Variant{KernelPath::Avx2, true}, Variant{KernelPath::Avx512, false}),
+                         [](const auto& info) { return variant_name(info.param); });
 
 }  // namespace

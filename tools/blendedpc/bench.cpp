@@ -20,6 +20,7 @@
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/model/random_weights.hpp"
 #include "blendedpc/nn/attention.hpp"
+#include "blendedpc/nn/kernel_path.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/text/clip_text.hpp"
 #include "blendedpc/text/tiny_clip.hpp"
@@ -43,6 +44,7 @@ struct BenchOptions {
   bool skip_upsampler = false;
   bool deviation = false;  // run each fast knob on a mid-size model and measure its deviation
   int dev_width = 256, dev_layers = 4, dev_heads = 4;
+  bool paths = false;  // only compare the kernel paths this CPU supports
 };
 
 // Max relative deviation of b from a: max|a - b| / max|a|.
@@ -158,7 +160,53 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
   }
 }
 
+// --paths: each kernel path this CPU supports, forced in turn, on the same
+// model-shaped product and attention, in one run (ratios are what to read on
+// a shared machine).
+int run_paths(const BenchOptions& o) {
+  const nn::KernelPath keep = nn::kernel_path();
+  const bool keep_own = nn::avx2_own_gemm();
+  nlohmann::ordered_json j;
+  j["cpu"] = cpu_model();
+  j["cpu_features"] = nn::cpu_features();
+  j["threads"] = num_threads();
+  if (!o.json)
+    std::printf("cpu: %s (%s), threads: %d, default path: %s\n", cpu_model().c_str(), nn::cpu_features().c_str(),
+                num_threads(), nn::kernel_path_name(keep));
+  struct Variant {
+    nn::KernelPath p;
+    bool own;  // avx2: our GEMM for the products instead of OpenBLAS
+  };
+  for (Variant v : {Variant{nn::KernelPath::Portable, false}, Variant{nn::KernelPath::Avx2, false},
+                    Variant{nn::KernelPath::Avx2, true}, Variant{nn::KernelPath::Avx512, false}}) {
+    const nn::KernelPath p = v.p;
+    if (!nn::kernel_path_supported(p)) continue;
+    nn::set_kernel_path(p);
+    nn::set_avx2_own_gemm(v.own);
+    const std::string name = std::string(nn::kernel_path_name(p)) + (v.own ? "+own-gemm" : "");
+    const double g = sgemm_gflops();
+    const int at = 1024, aw = 512;
+    nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
+    std::vector<float> qkv(size_t(at) * 3 * aw), aout(size_t(at) * aw);
+    fill(qkv, 7, -1.f, 1.f);
+    nn::AttentionScratch sc;
+    const double ta = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
+    const double fa = 4.0 * at * double(at) * aw;
+    j["paths"][name] = {{"gemm", nn::gemm_backend()}, {"sgemm_gflops", g},
+                                           {"attention_1024_s", ta}, {"attention_1024_gflops", fa / ta / 1e9}};
+    if (!o.json)
+      std::printf("  %-16s products %-18s gemm 1026x512 * 512x1536: %6.1f GFLOP/s; attention 8x64 over %d tokens: "
+                  "%.4f s (%.1f GFLOP/s)\n",
+                  name.c_str(), nn::gemm_backend().c_str(), g, at, ta, fa / ta / 1e9);
+  }
+  nn::set_kernel_path(keep);
+  nn::set_avx2_own_gemm(keep_own);
+  if (o.json) std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
 int run_bench(const BenchOptions& o) {
+  if (o.paths) return run_paths(o);
   const int threads = num_threads();
   // --edit also loads a CLIP-sized text tower (below); its file is written
   // first, before the models are in memory, so the writer's buffer does not
@@ -170,8 +218,9 @@ int run_bench(const BenchOptions& o) {
   const double sgemm = sgemm_gflops();
   const double sgemm_blas = openblas_sgemm_gflops(threads);
   if (!o.json)
-    std::printf("cpu: %s, threads: %d, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s (OpenBLAS, %d threads: %.1f)\n",
-                cpu_model().c_str(), threads, nn::gemm_backend().c_str(), sgemm, threads, sgemm_blas);
+    std::printf("cpu: %s, threads: %d, kernels: %s, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s (OpenBLAS, %d threads: %.1f)\n",
+                cpu_model().c_str(), threads, nn::kernel_path_name(nn::kernel_path()), nn::gemm_backend().c_str(), sgemm,
+                threads, sgemm_blas);
 
   // Inpaint-E at the real size (base40M-textvec + 12 control blocks); the
   // unused backbone.resblocks are not generated.
@@ -477,6 +526,7 @@ int run_bench(const BenchOptions& o) {
     nlohmann::ordered_json j;
     j["cpu"] = cpu_model();
     j["threads"] = threads;
+    j["kernel_path"] = nn::kernel_path_name(nn::kernel_path());
     j["gemm"] = nn::gemm_backend();
     j["sgemm_gflops"] = sgemm;
     j["sgemm_openblas_gflops"] = sgemm_blas;
@@ -549,6 +599,11 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->add_option("--dev-width", o->dev_width, "--deviation model width")->capture_default_str();
   sub->add_option("--dev-layers", o->dev_layers, "--deviation model layers")->capture_default_str();
   sub->add_option("--dev-heads", o->dev_heads, "--deviation model heads")->capture_default_str();
+  sub->add_flag("--paths", o->paths, "Only compare the kernel paths this CPU supports (product and attention)");
+  sub->footer("Examples:\n"
+              "  blendedpc bench\n"
+              "  blendedpc bench --paths            # each kernel path this CPU supports, in one run\n"
+              "  BLENDEDPC_KERNEL=portable blendedpc bench --edit --json");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
 }

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace bpc::cli {
 
@@ -16,8 +17,14 @@ struct Context {
   bool progress() const;     // show progress (terminal, not --quiet)
 };
 
-// The models directory: --models DIR, else $BLENDEDPC_MODELS, else the bundled data/models.
+// The models directory: --models DIR, else $BLENDEDPC_MODELS (both in `flag`,
+// see add_models_option), else the first that exists of
+// <exe>/../share/blendedpc/models, $XDG_DATA_HOME/blendedpc/models
+// (~/.local/share/...), the source tree's data/models.
 std::string models_dir(const std::string& flag);
+std::vector<std::string> default_models_dirs();
+// Adds --models DIR (environment BLENDEDPC_MODELS) to a subcommand.
+CLI::Option* add_models_option(CLI::App* sub, std::string& dest);
 
 // Adds the global flags (--threads, --quiet, --precision) to a subcommand too, so they may
 // follow the subcommand name.
@@ -33,6 +40,7 @@ void register_eval(CLI::App& app, Context& ctx);
 void register_render(CLI::App& app, Context& ctx);
 void register_info(CLI::App& app, Context& ctx);
 void register_bench(CLI::App& app, Context& ctx);
+void register_completion(CLI::App& app, Context& ctx);
 
 // For subcommands whose module does not exist yet: says so, exit 1.
 std::function<int()> not_built(const std::string& name, const std::string& issue);

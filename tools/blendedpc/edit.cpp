@@ -66,7 +66,9 @@ void register_edit(CLI::App& app, Context& ctx) {
   sub->add_option("--upsample-steps", p.edit.upsample_steps, "Karras-Heun steps of the upsampler")->capture_default_str();
   sub->add_option("--guidance", p.edit.guidance_scale, "Classifier-free guidance scale (on x0)")->capture_default_str();
   sub->add_option("--seed", p.seed, "Seed of the FPS starts, mesh sampling and noise")->capture_default_str();
-  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")->capture_default_str();
+  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")
+      ->check(CLI::IsMember({"blend", "inpaint-only", "repaint"}))
+      ->capture_default_str();
   sub->add_option("--repaint-jump", p.edit.repaint_jump, "repaint: steps per jump back")->capture_default_str();
   sub->add_option("--repaint-resample", p.edit.repaint_resample, "repaint: passes per block (1 = no resampling)")->capture_default_str();
   sub->add_flag("--no-upsample", o->no_upsample, "Stop at the base stage's points");
@@ -80,14 +82,20 @@ void register_edit(CLI::App& app, Context& ctx) {
       ->capture_default_str();
   sub->add_option("--noise", p.noise_replay, "Replay recorded noise (a noise.safetensors)");
   sub->add_option("--record-noise", p.noise_record, "Save this run's noise draws to a file for --noise");
-  sub->add_option("--up", p.up, "Up axis of a non-ShapeTalk input: y or z")->capture_default_str();
+  sub->add_option("--up", p.up, "Up axis of a non-ShapeTalk input: y or z")
+      ->check(CLI::IsMember({"y", "z"}))
+      ->capture_default_str();
   sub->add_option("--obj-samples", p.obj_samples, "Points sampled from an OBJ mesh")->capture_default_str();
   sub->add_option("--copy-prompt", p.copy_prompt, "Prompt of the reconstruction pass")->capture_default_str();
-  sub->add_option("--models", o->models, "Models folder (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
   sub->add_option("--profile", o->profile,
                   "full (fp32, 64 + 64 steps: the official numerics) or fast (bf16 products, 32 upsampler steps)")
       ->check(CLI::IsMember({"full", "fast"}))
       ->capture_default_str();
+  sub->footer("Examples:\n"
+              "  blendedpc edit --in chair.ply --category chair --prompt \"shorter legs\"\n"
+              "  blendedpc edit --in lamp.npz --prompt \"a round shade\" --profile fast --render\n"
+              "  blendedpc edit --in table.ply --category table --part leg --mask mask.txt --out out/");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o, sub, &app] {
     o->precision_given = sub->count("--precision") + app.count("--precision") > 0;

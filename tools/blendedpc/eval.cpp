@@ -108,7 +108,7 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->add_option("--limit", e.limit, "Only the first N selected rows (before sharding; -1 = all)")->capture_default_str();
   sub->add_flag("--keep-outputs", e.keep_outputs, "Keep each edit's outputs in <out>/edits/<row-id>/");
   sub->add_flag("--retry-failed", e.retry_failed, "Run again the rows recorded as failed");
-  sub->add_option("--models", o->models, "Models folder (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
   sub->add_option("--steps", p.edit.steps, "Karras-Heun steps of the base stage")->capture_default_str();
   sub->add_option("--t-r", p.edit.t_r, "Blended steps t_r (tau = steps - t_r)")->capture_default_str();
   sub->add_option("--transition-step", o->transition_step, "Give tau directly");
@@ -116,9 +116,15 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->add_flag("--no-upsample", o->no_upsample, "Evaluate the base stage's points");
   sub->add_option("--guidance", p.edit.guidance_scale, "Classifier-free guidance scale")->capture_default_str();
   sub->add_option("--seed", p.seed, "Seed of the FPS starts and the noise (every row)")->capture_default_str();
-  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")->capture_default_str();
+  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")
+      ->check(CLI::IsMember({"blend", "inpaint-only", "repaint"}))
+      ->capture_default_str();
   sub->add_flag("--postprocess", p.postprocess, "Snap kept output points to their nearest input point");
   sub->add_option("--copy-prompt", p.copy_prompt, "Prompt of the reconstruction pass")->capture_default_str();
+  sub->footer("Examples:\n"
+              "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --classes chair --out run1\n"
+              "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --shard 0/4 --out run1\n"
+              "  blendedpc eval --report run1 run2 --out report");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [&ctx, o] { return run_eval_cli(*o, ctx); }; });
 }

@@ -61,6 +61,9 @@ void register_info(CLI::App& app, Context& ctx) {
   sub->add_option("file", o->file, "A .safetensors file")->required();
   sub->add_flag("--tensors", o->tensors, "List every tensor with dtype and shape");
   sub->add_flag("--json", o->json, "Print one JSON object");
+  sub->footer("Examples:\n"
+              "  blendedpc info data/models/inpaint-e-chair.safetensors\n"
+              "  blendedpc info --tensors --json model.safetensors");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_info(*o); }; });
 }

@@ -303,15 +303,22 @@ void register_metrics(CLI::App& app, Context& ctx) {
   sub->add_option("--prompt", o->prompt, "The edit's utterance (part, ChangeIt3D l-GD, CLIP prompts)");
   sub->add_option("--part", o->part, "The edited part (wins over the prompt)");
   sub->add_option("--frame", o->frame, "Frame of both clouds: shapetalk (Y up, as blendedpc edit writes) or pointe (Z up)")
+      ->check(CLI::IsMember({"shapetalk", "pointe"}))
       ->capture_default_str();
-  sub->add_option("--source-frame", o->source_frame, "Frame of the source (overrides --frame)");
-  sub->add_option("--edited-frame", o->edited_frame, "Frame of the edited cloud (overrides --frame)");
+  sub->add_option("--source-frame", o->source_frame, "Frame of the source (overrides --frame)")
+      ->check(CLI::IsMember({"shapetalk", "pointe"}));
+  sub->add_option("--edited-frame", o->edited_frame, "Frame of the edited cloud (overrides --frame)")
+      ->check(CLI::IsMember({"shapetalk", "pointe"}));
   sub->add_option("--points", o->points, "Points compared per cloud")->capture_default_str();
   sub->add_option("--subsample", o->subsample, "fps (the paper), changeit3d (numpy choice, seed 2022) or none")
+      ->check(CLI::IsMember({"fps", "changeit3d", "none"}))
       ->capture_default_str();
   sub->add_option("--seed", o->seed, "FPS start-point seed")->capture_default_str();
   sub->add_flag("--json", o->json, "Print JSON");
-  sub->add_option("--models", o->models, "Models directory (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
+  sub->footer("Examples:\n"
+              "  blendedpc metrics --source chair.ply --edited out/edited.ply --category chair --prompt \"shorter legs\"\n"
+              "  blendedpc metrics --source a.npz --edited b.ply --mask mask.npy --json");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_metrics(*o); }; });
 }

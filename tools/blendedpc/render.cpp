@@ -72,7 +72,9 @@ void register_render(CLI::App& app, Context& ctx) {
       ->required();
   sub->add_option("--out", o->out, "Output PNG")->required();
   sub->add_option("--size", o->size, "Image width and height of each view in pixels")->capture_default_str();
-  sub->add_option("--frame", o->frame, "Axes of the input: shapetalk (Y up) or pointe (Z up)")->capture_default_str();
+  sub->add_option("--frame", o->frame, "Axes of the input: shapetalk (Y up) or pointe (Z up)")
+      ->check(CLI::IsMember({"shapetalk", "pointe"}))
+      ->capture_default_str();
   sub->add_option("--radius", o->radius, "Point sphere radius in world units")->capture_default_str();
   sub->add_option("--supersample", o->supersample, "Anti-aliasing factor (1 = off)")->capture_default_str();
   sub->add_flag("--no-shading", o->no_shading, "Flat colours instead of shaded spheres");
@@ -83,6 +85,9 @@ void register_render(CLI::App& app, Context& ctx) {
   sub->add_flag("--same-frame", o->same_frame,
                 "With --fit: one centring and scale, the first cloud's, for every cloud (before/after at the same scale)");
   sub->add_option("--columns", o->columns, "Views per row when tiling several inputs (0 = one row)");
+  sub->footer("Examples:\n"
+              "  blendedpc render --in chair.ply --out chair.png\n"
+              "  blendedpc render --in before.ply --in after.ply --fit 0.4 --same-frame --out pair.png");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_render(*o); }; });
 }

@@ -90,10 +90,14 @@ void register_segment(CLI::App& app, Context& ctx) {
   sub->add_option("--category", o->category, "Shape category (" + segment::segmentable_categories_list() + ")")
       ->required();
   sub->add_option("--out", o->out, "Output PLY with a label property and part colours (default <in>.seg.ply)");
-  sub->add_option("--models", o->models, "Models directory (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
   sub->add_option("--up", o->up, "Up axis of the input: y (ShapeTalk, ShapeNet, most meshes) or z (Point-E)")
+      ->check(CLI::IsMember({"y", "z"}))
       ->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed of the FPS start point for clouds over 4096 points")->capture_default_str();
+  sub->footer("Examples:\n"
+              "  blendedpc segment --in chair.ply --category chair\n"
+              "  blendedpc segment --in lamp.npz --category lamp --up z --out lamp.seg.ply");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_segment(*o); }; });
 }

@@ -6,8 +6,10 @@
 //   portable: OpenBLAS sgemm (it picks its own kernels for the CPU: NEON on
 //             arm64, AVX2 on x86) and Eigen compiled for the baseline.
 //   avx2:     our AVX2+FMA attention kernels (packed keys and values, the
-//             exponential fused with the row sums); products through OpenBLAS
-//             or our AVX2 GEMM, whichever `blendedpc bench` measured faster.
+//             exponential fused with the row sums); the other products through
+//             OpenBLAS, which `blendedpc bench --paths` measured faster than
+//             our AVX2 GEMM (gemm_avx2.cpp) on Zen 3; set_avx2_own_gemm or
+//             BLENDEDPC_GEMM=own picks ours.
 //   avx512:   our AVX-512 GEMM and attention, and the bf16 fast profile where
 //             the CPU has AVX512-BF16.
 //
@@ -36,6 +38,12 @@ KernelPath kernel_path();
 // Forces a path (tests, bench); throws InputError where it is not supported.
 // Call between model runs, never while one is in flight.
 void set_kernel_path(KernelPath p);
+
+// The avx2 path's products (nn::gemm, Linear): OpenBLAS (false, the default)
+// or our AVX2 GEMM (true; BLENDEDPC_GEMM=own at start-up). Set between model
+// runs only.
+void set_avx2_own_gemm(bool own);
+bool avx2_own_gemm();
 
 // The vector features this CPU reports that the kernels look at, e.g.
 // "avx2 fma f16c avx512f avx512bw avx512dq avx512vl avx512bf16" or "neon".

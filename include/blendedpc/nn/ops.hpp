@@ -13,23 +13,24 @@
 
 namespace bpc::nn {
 
-// C[M,N] = alpha * op(A) op(B) + beta * C, row-major. On AVX-512 CPUs our own
-// kernel (nn/gemm_avx512.cpp), else BLAS sgemm in fixed 256-row chunks; either
-// way on the OpenMP threads, with results independent of the thread count.
-// BLENDEDPC_GEMM=blas in the environment forces the BLAS path.
+// C[M,N] = alpha * op(A) op(B) + beta * C, row-major. The kernel path in
+// effect (nn/kernel_path.hpp) decides: our AVX-512 kernel (nn/gemm_avx512.cpp),
+// our AVX2 one where asked for (nn/gemm_avx2.cpp), else BLAS sgemm in fixed
+// 256-row chunks; always on the OpenMP threads, with results independent of
+// the thread count.
 void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc);
 
 // Precision of the transformer products (Linear layers and attention).
 // F32: full fidelity, the default. BF16 (the fast profile): operands rounded
-// to bfloat16, products accumulated in fp32 (AVX512-BF16; elsewhere it falls
-// back to F32). Set once at start-up, before any model runs.
+// to bfloat16, products accumulated in fp32 (AVX512-BF16 on the avx512 kernel
+// path; elsewhere it falls back to F32). Set once at start-up, before any model runs.
 enum class Precision { F32, BF16 };
 void set_precision(Precision p);
 Precision precision();            // what is in effect (BF16 only where the CPU has it)
 const char* precision_name(Precision p);
 
-// Which product nn::gemm runs here: "avx512" or "openblas-<core>".
+// Which product nn::gemm runs here: "avx512", "avx2" or "openblas-<core>".
 std::string gemm_backend();
 
 namespace detail {
