@@ -603,7 +603,7 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->footer("Examples:\n"
               "  blendedpc bench\n"
               "  blendedpc bench --paths            # each kernel path this CPU supports, in one run\n"
-              "  BLENDEDPC_KERNEL=portable blendedpc bench --edit --json");
+              "  BLENDEDPC_KERNEL=portable blendedpc bench --edit --json\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
 }

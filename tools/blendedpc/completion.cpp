@@ -51,7 +51,7 @@ std::vector<Opt> options_of(const CLI::App* app) {
     for (const auto& l : o->get_lnames()) x.names.push_back("--" + l);
     for (const auto& s : o->get_snames()) x.names.push_back("-" + s);
     if (x.names.empty()) continue;
-    x.takes_value = o->get_type_size_max() > 0;
+    x.takes_value = !o->get_type_name().empty();  // flags have no type (no value)
     x.choices = choices_of(o);
     x.description = o->get_description().substr(0, o->get_description().find('\n'));
     out.push_back(std::move(x));
@@ -165,7 +165,7 @@ void register_completion(CLI::App& app, Context& ctx) {
   sub->footer("Examples:\n"
               "  source <(blendedpc completion bash)\n"
               "  blendedpc completion bash > ~/.local/share/bash-completion/completions/blendedpc\n"
-              "  blendedpc completion zsh > \"${fpath[1]}/_blendedpc\"");
+              "  blendedpc completion zsh > \"${fpath[1]}/_blendedpc\"\n");
   sub->callback([&ctx, &app, shell] {
     ctx.run = [&app, shell] {
       const auto cmds = commands_of(app);

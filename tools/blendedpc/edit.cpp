@@ -95,7 +95,7 @@ void register_edit(CLI::App& app, Context& ctx) {
   sub->footer("Examples:\n"
               "  blendedpc edit --in chair.ply --category chair --prompt \"shorter legs\"\n"
               "  blendedpc edit --in lamp.npz --prompt \"a round shade\" --profile fast --render\n"
-              "  blendedpc edit --in table.ply --category table --part leg --mask mask.txt --out out/");
+              "  blendedpc edit --in table.ply --category table --part leg --mask mask.txt --out out/\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o, sub, &app] {
     o->precision_given = sub->count("--precision") + app.count("--precision") > 0;

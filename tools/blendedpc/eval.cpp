@@ -124,7 +124,7 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->footer("Examples:\n"
               "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --classes chair --out run1\n"
               "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --shard 0/4 --out run1\n"
-              "  blendedpc eval --report run1 run2 --out report");
+              "  blendedpc eval --report run1 run2 --out report\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [&ctx, o] { return run_eval_cli(*o, ctx); }; });
 }

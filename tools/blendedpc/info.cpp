@@ -63,7 +63,7 @@ void register_info(CLI::App& app, Context& ctx) {
   sub->add_flag("--json", o->json, "Print one JSON object");
   sub->footer("Examples:\n"
               "  blendedpc info data/models/inpaint-e-chair.safetensors\n"
-              "  blendedpc info --tensors --json model.safetensors");
+              "  blendedpc info --tensors --json model.safetensors\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_info(*o); }; });
 }

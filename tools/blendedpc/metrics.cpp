@@ -318,7 +318,7 @@ void register_metrics(CLI::App& app, Context& ctx) {
   add_models_option(sub, o->models);
   sub->footer("Examples:\n"
               "  blendedpc metrics --source chair.ply --edited out/edited.ply --category chair --prompt \"shorter legs\"\n"
-              "  blendedpc metrics --source a.npz --edited b.ply --mask mask.npy --json");
+              "  blendedpc metrics --source a.npz --edited b.ply --mask mask.npy --json\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_metrics(*o); }; });
 }

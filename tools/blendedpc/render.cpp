@@ -87,7 +87,7 @@ void register_render(CLI::App& app, Context& ctx) {
   sub->add_option("--columns", o->columns, "Views per row when tiling several inputs (0 = one row)");
   sub->footer("Examples:\n"
               "  blendedpc render --in chair.ply --out chair.png\n"
-              "  blendedpc render --in before.ply --in after.ply --fit 0.4 --same-frame --out pair.png");
+              "  blendedpc render --in before.ply --in after.ply --fit 0.4 --same-frame --out pair.png\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_render(*o); }; });
 }

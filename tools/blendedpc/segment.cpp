@@ -97,7 +97,7 @@ void register_segment(CLI::App& app, Context& ctx) {
   sub->add_option("--seed", o->seed, "Seed of the FPS start point for clouds over 4096 points")->capture_default_str();
   sub->footer("Examples:\n"
               "  blendedpc segment --in chair.ply --category chair\n"
-              "  blendedpc segment --in lamp.npz --category lamp --up z --out lamp.seg.ply");
+              "  blendedpc segment --in lamp.npz --category lamp --up z --out lamp.seg.ply\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_segment(*o); }; });
 }
