@@ -326,7 +326,9 @@ void register_edit(CLI::App& app, Context& ctx) {
   sub->add_option("--upsample-steps", e.upsample_steps, "Karras-Heun steps of the upsampler")->capture_default_str();
   sub->add_option("--guidance", e.guidance_scale, "Classifier-free guidance scale (on x0)")->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed of the FPS starts, mesh sampling and noise")->capture_default_str();
-  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")->capture_default_str();
+  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")
+      ->check(CLI::IsMember({"blend", "inpaint-only", "repaint"}))
+      ->capture_default_str();
   sub->add_option("--repaint-jump", e.repaint_jump, "repaint: steps per jump back")->capture_default_str();
   sub->add_option("--repaint-resample", e.repaint_resample, "repaint: passes per block (1 = no resampling)")->capture_default_str();
   sub->add_flag("--no-upsample", o->no_upsample,
@@ -347,14 +349,22 @@ void register_edit(CLI::App& app, Context& ctx) {
       ->capture_default_str();
   sub->add_option("--noise", o->noise_replay, "Replay recorded noise (a noise.safetensors)");
   sub->add_option("--record-noise", o->noise_record, "Save this run's noise draws to a file for --noise");
-  sub->add_option("--up", o->up, "Up axis of a non-ShapeTalk input: y or z")->capture_default_str();
+  sub->add_option("--up", o->up, "Up axis of a non-ShapeTalk input: y or z")
+      ->check(CLI::IsMember({"y", "z"}))
+      ->capture_default_str();
   sub->add_option("--obj-samples", o->obj_samples, "Points sampled from an OBJ mesh")->capture_default_str();
   sub->add_option("--copy-prompt", o->copy_prompt, "Prompt of the reconstruction pass")->capture_default_str();
-  sub->add_option("--models", o->models, "Models folder (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
   sub->add_option("--profile", o->profile,
                   "full (fp32, 64 + 64 steps: the official numerics) or fast (bf16 products, 32 upsampler steps)")
       ->check(CLI::IsMember({"full", "fast"}))
       ->capture_default_str();
+  sub->footer("Examples:\n"
+              "  blendedpc edit --in chair.ply --prompt \"shorter legs\"\n"
+              "  blendedpc edit --in lamp.npz --prompt \"a round shade\" --profile fast --render\n"
+              "  blendedpc edit --in chair.ply --prompt \"shorter legs\" --prompt \"thicker legs\" --t-r 10,20,30\n"
+              "  blendedpc edit --in blendedpc-out/chair-shorter-legs --prompt \"a taller back\"   # chain edits\n"
+              "  blendedpc edit --in shape.ply --category table --part leg --mask mask.txt --out out/\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o, sub, &app] {
     o->precision_given = sub->count("--precision") + app.count("--precision") > 0;

@@ -20,7 +20,10 @@ void register_upsample(CLI::App& app, Context& ctx) {
   sub->add_option("--from", o->from, "The edit's output folder")->required();
   sub->add_option("--upsample-steps", o->steps, "Karras-Heun steps of the upsampler (default: the edit's)");
   sub->add_option("--noise", o->noise, "The noise file the edit replayed with --noise, if any");
-  sub->add_option("--models", o->models, "Models folder (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
+  sub->footer("Examples:\n"
+              "  blendedpc edit --in chair.ply --prompt \"shorter legs\" --no-upsample --out preview\n"
+              "  blendedpc upsample --from preview\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] {
     ctx.run = [&ctx, o] {
