@@ -9,6 +9,7 @@ __metadata__ = {"format": "blendedpc", "kind": ..., "config": "<json>"}.
   bpcdiff CKPT --category C       BlendedPC / BPCDiff Lightning .ckpt -> inpaint-e-<C>.safetensors
   pointe PT                       Point-E upsample_40m.pt -> upsampler.safetensors,
                                   base_40m_textvec.pt -> pointe-base40m-textvec.safetensors
+  pointe-sdf PT                   Point-E sdf.pt (CrossAttentionPointCloudSDFModel) -> sdf.safetensors
   clip PT-or-HF-DIR --tower T     OpenAI CLIP TorchScript .pt or a Hugging Face openai/clip-vit-*
                                   folder -> clip-vit-l14-text.safetensors / clip-vit-b32.safetensors
   pointnet-onnx ONNX --category C ailia's fxia22 PointNet <category>_100.onnx -> pointnet-seg-<C>.safetensors
@@ -544,6 +545,76 @@ def cmd_pointe(args):
     if extras:
         log("extra tensors not converted (%d): %s" % (len(extras), ", ".join(extras[:12])))
     return kind, config, tensors, name
+
+
+# ---------------------------------------------------------------------------------------------
+# Point-E SDF model (point_e/models/sdf.py CrossAttentionPointCloudSDFModel, config "sdf";
+# the decoder is point_e/models/perceiver.py SimplePerceiver)
+
+def sdf_encoder_block(p, w):
+    return [(p + ".attn.c_qkv.weight", (3 * w, w)), (p + ".attn.c_qkv.bias", (3 * w,)),
+            (p + ".attn.c_proj.weight", (w, w)), (p + ".attn.c_proj.bias", (w,)),
+            (p + ".ln_1.weight", (w,)), (p + ".ln_1.bias", (w,)),
+            (p + ".mlp.c_fc.weight", (4 * w, w)), (p + ".mlp.c_fc.bias", (4 * w,)),
+            (p + ".mlp.c_proj.weight", (w, 4 * w)), (p + ".mlp.c_proj.bias", (w,)),
+            (p + ".ln_2.weight", (w,)), (p + ".ln_2.bias", (w,))]
+
+
+def sdf_decoder_block(p, w):
+    return [(p + ".attn.c_q.weight", (w, w)), (p + ".attn.c_q.bias", (w,)),
+            (p + ".attn.c_kv.weight", (2 * w, w)), (p + ".attn.c_kv.bias", (2 * w,)),
+            (p + ".attn.c_proj.weight", (w, w)), (p + ".attn.c_proj.bias", (w,)),
+            (p + ".ln_1.weight", (w,)), (p + ".ln_1.bias", (w,)),
+            (p + ".ln_2.weight", (w,)), (p + ".ln_2.bias", (w,)),
+            (p + ".mlp.c_fc.weight", (4 * w, w)), (p + ".mlp.c_fc.bias", (4 * w,)),
+            (p + ".mlp.c_proj.weight", (w, 4 * w)), (p + ".mlp.c_proj.bias", (w,)),
+            (p + ".ln_3.weight", (w,)), (p + ".ln_3.bias", (w,))]
+
+
+def sdf_expected(w, enc_layers, dec_layers):
+    e = [("encoder_input_proj.weight", (w, 3)), ("encoder_input_proj.bias", (w,))]
+    for i in range(enc_layers):
+        e += sdf_encoder_block("encoder.resblocks.%d" % i, w)
+    e += [("decoder_input_proj.weight", (w, 3)), ("decoder_input_proj.bias", (w,))]
+    for i in range(dec_layers):
+        e += sdf_decoder_block("decoder.resblocks.%d" % i, w)
+    e += [("ln_post.weight", (w,)), ("ln_post.bias", (w,)),
+          ("output_proj.weight", (1, w)), ("output_proj.bias", (1,))]
+    return OrderedDict(e)
+
+
+# point_e/models/configs.py MODEL_CONFIGS["sdf"]
+SDF_CONFIG = {"width": 256, "encoder_layers": 8, "encoder_heads": 4, "decoder_layers": 4, "decoder_heads": 4,
+              "n_ctx": 4096}
+
+
+def cmd_pointe_sdf(args):
+    where = args.pt
+    obj = torch_load(args.pt)
+    if not looks_like_state_dict(obj):
+        raise ConvertError("%s: expected a Point-E sdf state dict ({name: tensor}), found a %s"
+                           % (where, type(obj).__name__))
+    sd = to_numpy_state(obj, where)
+    if "encoder_input_proj.weight" not in sd or "decoder.resblocks.0.attn.c_q.weight" not in sd:
+        if "backbone.resblocks.0.attn.c_qkv.weight" in sd:
+            raise ConvertError("%s: a Point-E diffusion model, not the sdf model; use 'convert.py pointe'" % where)
+        raise ConvertError("%s: no encoder_input_proj.weight / decoder.resblocks.0.attn.c_q.weight: "
+                           "not a Point-E CrossAttentionPointCloudSDFModel" % where)
+    w = dim(sd, "encoder_input_proj.weight", 0, where, "Point-E sdf")
+    enc_layers = count_blocks(sd, "encoder.resblocks")
+    dec_layers = count_blocks(sd, "decoder.resblocks")
+    tensors, extras = check_expected(sd, sdf_expected(w, enc_layers, dec_layers), where, "Point-E sdf")
+    # The state dict does not record heads: the upstream config's for its width, else head dim 64.
+    real = w == SDF_CONFIG["width"]
+    enc_heads = resolve_heads(args.encoder_heads or (SDF_CONFIG["encoder_heads"] if real else 0), w, where)
+    dec_heads = resolve_heads(args.decoder_heads or (SDF_CONFIG["decoder_heads"] if real else 0), w, where)
+    config = OrderedDict([("width", w), ("encoder_layers", enc_layers), ("encoder_heads", enc_heads),
+                          ("decoder_layers", dec_layers), ("decoder_heads", dec_heads),
+                          ("n_ctx", args.n_ctx or SDF_CONFIG["n_ctx"]), ("model", "sdf"),
+                          ("source", os.path.basename(where))])
+    if extras:
+        log("extra tensors not converted (%d): %s" % (len(extras), ", ".join(extras[:12])))
+    return "pointe-sdf", config, tensors, "sdf.safetensors"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1230,6 +1301,14 @@ def main(argv=None):
                    help="what a plain base file is (the two have identical tensors; default base40M-textvec)")
     common(p)
     p.set_defaults(func=cmd_pointe)
+
+    p = sub.add_parser("pointe-sdf", help="Point-E sdf.pt (point cloud -> signed distance)")
+    p.add_argument("pt")
+    p.add_argument("--encoder-heads", type=int, default=0, help="encoder heads (default: the sdf config's 4)")
+    p.add_argument("--decoder-heads", type=int, default=0, help="decoder heads (default: the sdf config's 4)")
+    p.add_argument("--n-ctx", type=int, default=0, help="cloud points the model expects (default 4096)")
+    common(p)
+    p.set_defaults(func=cmd_pointe_sdf)
 
     p = sub.add_parser("clip", help="OpenAI CLIP .pt (TorchScript) or Hugging Face CLIP folder")
     p.add_argument("src")

@@ -11,7 +11,7 @@ target_compile_definitions(bpc_testing PRIVATE
   BLENDEDPC_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
 # One test folder per module; each gets test_<module> and test_<module>_oracle.
-foreach(m core weights io nn text model diffusion render segment edit metrics eval)
+foreach(m core weights geometry io nn text model diffusion render segment edit metrics eval)
   if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${m})
     bpc_tests(${m})
   endif()

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "blendedpc/nn/ops.hpp"
 #include "gemm_avx512.hpp"
@@ -25,10 +26,24 @@ int task_offsets(const AttentionSpec& spec, int h, int& ko, int& vo) {
     vo = qo + 2 * dh;
     return qo;
   }
+  if (spec.layout == QkvLayout::CrossKvPerHead) {
+    ko = 2 * dh * h;  // per-head [k|v], point_e/models/perceiver.py QKVMultiheadCrossAttention
+    vo = ko + dh;
+    return h * dh;
+  }
   ko = w + h * dh;  // [all q | all k | all v], torch nn.MultiheadAttention in_proj
   vo = 2 * w + h * dh;
   return h * dh;
 }
+
+// Where the queries and the keys/values live: one fused buffer for
+// self-attention, two for cross-attention.
+struct Operands {
+  const float* q;
+  int ldq;
+  const float* kv;
+  int ldkv;
+};
 
 // Scores [nb, nk] of queries qrow.. : + per-key log weights, causal mask.
 void bias_and_mask(float* s, int nb, int nk, int qrow, const float* key_log_weight, bool causal) {
@@ -44,10 +59,11 @@ void bias_and_mask(float* s, int nb, int nk, int qrow, const float* key_log_weig
 // Keys and values of every head packed once, shared by all query blocks; per
 // block: scores = q.k^T * scale (+ log weights, causal mask), exp without the
 // division, times the packed values, then each output row / its sum.
-void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float* out, AttentionScratch& scratch,
+void attention_avx512(const AttentionSpec& spec, const Operands& op, int t, float* out, AttentionScratch& scratch,
                       int q0, int tq, const float* key_log_weight, int ldo) {
   using namespace detail;
-  const int heads = spec.heads, dh = spec.head_dim(), ld = 3 * spec.width;
+  const int heads = spec.heads, dh = spec.head_dim(), ld = op.ldkv, ldq = op.ldq;
+  const float* qkv = op.kv;
   const float scale = 1.f / std::sqrt(float(dh));
   const int block = std::min(kQueryBlockAvx, std::max(tq, 1));
   scratch.reserve(block, t);
@@ -87,9 +103,9 @@ void attention_avx512(const AttentionSpec& spec, const float* qkv, int t, float*
     const uint16_t* kh = reinterpret_cast<const uint16_t*>(packed + per_head * h);
     const uint16_t* vh = reinterpret_cast<const uint16_t*>(packed + per_head * h + kfl);
     if (bf16)
-      bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kh, 0.f, s, nk);
+      bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, kh, 0.f, s, nk);
     else
-      gemm_prepacked(nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, kb, 0.f, s, nk);
+      gemm_prepacked(nb, nk, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, kb, 0.f, s, nk);
     // the log weights are added inside the exp pass (one pass fewer over the scores) unless masked
     if (spec.causal) bias_and_mask(s, nb, nk, qrow, key_log_weight, true);
     exp_rows_unnormalised(s, nb, nk, nk, sums, spec.causal ? nullptr : key_log_weight);
@@ -128,14 +144,16 @@ void AttentionScratch::reserve(int block, int t) {
   scores.resize(size_t(slots) * slot_size);
 }
 
-void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
-               AttentionScratch& scratch, int q0, int tq, const float* key_log_weight, int ldo) {
+namespace {
+void attention_impl(const AttentionSpec& spec, const Operands& op, int t, float* out, AttentionScratch& scratch,
+                    int q0, int tq, const float* key_log_weight, int ldo) {
   const int w = spec.width, heads = spec.heads, dh = spec.head_dim();
-  const int ld = 3 * w;
+  const int ld = op.ldkv, ldq = op.ldq;
+  const float* qkv = op.kv;
   if (tq < 0) tq = t - q0;
   if (!ldo) ldo = w;
   if (detail::avx512_gemm_available()) {
-    attention_avx512(spec, qkv, t, out, scratch, q0, tq, key_log_weight, ldo);
+    attention_avx512(spec, op, t, out, scratch, q0, tq, key_log_weight, ldo);
     return;
   }
   const float scale = 1.f / std::sqrt(float(dh));
@@ -151,7 +169,7 @@ void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
     const int qrow = q0 + b0;
     // Causal: queries qrow..qrow+nb-1 see keys < qrow+nb at most.
     const int nk = spec.causal ? std::min(t, qrow + nb) : t;
-    gemm(false, true, nb, nk, dh, scale, qkv + size_t(qrow) * ld + qo, ld, qkv + ko, ld, 0.f, s, nk);
+    gemm(false, true, nb, nk, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, qkv + ko, ld, 0.f, s, nk);
     bias_and_mask(s, nb, nk, qrow, key_log_weight, spec.causal);
     softmax_rows(s, nb, nk);
     gemm(false, false, nb, dh, nk, 1.f, s, nk, qkv + vo, ld, 0.f, out + size_t(b0) * ldo + h * dh, ldo);
@@ -162,6 +180,21 @@ void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
   }
 #pragma omp parallel for schedule(dynamic, 1)
   for (int ti = 0; ti < tasks; ++ti) task(ti, scratch.scores.data() + size_t(omp_get_thread_num()) * scratch.slot_size);
+}
+}  // namespace
+
+void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
+               AttentionScratch& scratch, int q0, int tq, const float* key_log_weight, int ldo) {
+  if (spec.layout == QkvLayout::CrossKvPerHead)
+    throw std::invalid_argument("attention: the cross layout needs cross_attention()");
+  attention_impl(spec, {qkv, 3 * spec.width, qkv, 3 * spec.width}, t, out, scratch, q0, tq, key_log_weight, ldo);
+}
+
+void cross_attention(const AttentionSpec& spec, const float* q, int tq, int ldq, const float* kv, int t,
+                     int ldkv, float* out, AttentionScratch& scratch, int ldo) {
+  if (spec.layout != QkvLayout::CrossKvPerHead || spec.causal)
+    throw std::invalid_argument("cross_attention: expects the non-causal CrossKvPerHead layout");
+  attention_impl(spec, {q, ldq, kv, ldkv}, t, out, scratch, 0, tq, nullptr, ldo);
 }
 
 }  // namespace bpc::nn

@@ -19,6 +19,7 @@
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/model/sdf_mesh.hpp"
 #include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/text/clip_text.hpp"
@@ -43,7 +44,12 @@ struct BenchOptions {
   bool skip_upsampler = false;
   bool deviation = false;  // run each fast knob on a mid-size model and measure its deviation
   int dev_width = 256, dev_layers = 4, dev_heads = 4;
+  bool skip_sdf = false;
+  int sdf_grid = 128;    // marching_cubes_mesh's default grid
+  int sdf_batches = 8;   // query batches of 4096 timed; the rest of the grid is extrapolated (0 = all)
 };
+
+
 
 // Max relative deviation of b from a: max|a - b| / max|a|.
 double rel_dev(const std::vector<float>& a, const std::vector<float>& b) {
@@ -156,6 +162,42 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
     s = s * 1664525u + 1013904223u;
     x = lo + (hi - lo) * float(s >> 8) / 16777216.f;
   }
+}
+
+// Point-E's SDF model at the real config (point_e/models/configs.py "sdf") on a
+// 4096-point cloud: the encoder once, then grid^3 queries in batches of 4096 as
+// marching_cubes_mesh runs them.
+struct SdfBench {
+  double encode_s = 0, grid_s = 0, measured_s = 0, gflops = 0;
+  int batches = 0, measured = 0;
+};
+
+SdfBench bench_sdf(const BenchOptions& o) {
+  SdfBench r;
+  const model::SdfConfig cfg = model::real_sdf_config();
+  model::SdfModel sdf = model::random_sdf(cfg, 21);
+  const int n = cfg.n_ctx;
+  std::vector<float> cloud(3 * size_t(n));
+  fill(cloud, 22, -0.45f, 0.45f);
+  model::SdfEncoded enc;
+  r.encode_s = best_time(1, [&] { sdf.encode(cloud, enc); });
+  const int g = o.sdf_grid, batch = 4096;
+  const size_t total = size_t(g) * g * g;
+  r.batches = int((total + batch - 1) / batch);
+  r.measured = o.sdf_batches > 0 ? std::min(o.sdf_batches, r.batches) : r.batches;
+  std::vector<float> out(batch);
+  size_t queries = 0;
+  const double t0 = now_s();
+  for (int b = 0; b < r.measured; ++b) {
+    const size_t start = size_t(b) * batch, count = std::min<size_t>(batch, total - start);
+    auto q = model::sdf_grid_coords(g, 1.02, start, count);
+    sdf.predict(enc, q, std::span<float>(out.data(), count));
+    queries += count;
+  }
+  r.measured_s = now_s() - t0;
+  r.grid_s = r.measured_s * double(total) / double(queries);
+  r.gflops = sdf.predict_flops(int(queries), n) / r.measured_s / 1e9;
+  return r;
 }
 
 int run_bench(const BenchOptions& o) {
@@ -472,6 +514,15 @@ int run_bench(const BenchOptions& o) {
                     d.chamfer_kept);
     }
   }
+  SdfBench sdfb;
+  if (!o.skip_sdf) {
+    sdfb = bench_sdf(o);
+    if (!o.json)
+      std::printf("sdf (W 256, 8+4 layers, 4096 points): encode %.3f s; grid %d^3 = %.2f M queries: %.1f s "
+                  "(%d of %d batches timed, %.1f GFLOP/s)\n",
+                  sdfb.encode_s, o.sdf_grid, std::pow(double(o.sdf_grid), 3) / 1e6, sdfb.grid_s, sdfb.measured,
+                  sdfb.batches, sdfb.gflops);
+  }
   const double rss = peak_rss_mib();
   if (o.json) {
     nlohmann::ordered_json j;
@@ -526,6 +577,14 @@ int run_bench(const BenchOptions& o) {
                                 {"max_displacement_edited", d.max_disp_edited}, {"max_displacement_kept", d.max_disp_kept},
                                 {"chamfer_x1000", d.chamfer},         {"chamfer_x1000_edited", d.chamfer_edited},
                                 {"chamfer_x1000_kept", d.chamfer_kept}};
+    if (!o.skip_sdf) {
+      j["sdf_encode_s"] = sdfb.encode_s;
+      j["sdf_grid_s"] = sdfb.grid_s;
+      j["sdf_grid_size"] = o.sdf_grid;
+      j["sdf_grid_batches_timed"] = sdfb.measured;
+      j["sdf_grid_batches"] = sdfb.batches;
+      j["sdf_grid_gflops"] = sdfb.gflops;
+    }
     j["peak_rss_mib"] = rss;
     std::printf("%s\n", j.dump().c_str());
   } else {
@@ -549,6 +608,11 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->add_option("--dev-width", o->dev_width, "--deviation model width")->capture_default_str();
   sub->add_option("--dev-layers", o->dev_layers, "--deviation model layers")->capture_default_str();
   sub->add_option("--dev-heads", o->dev_heads, "--deviation model heads")->capture_default_str();
+  sub->add_flag("--no-sdf", o->skip_sdf, "Skip the SDF model's grid evaluation (sdf_grid_s)");
+  sub->add_option("--sdf-grid", o->sdf_grid, "SDF grid samples per side")->capture_default_str();
+  sub->add_option("--sdf-batches", o->sdf_batches,
+                  "SDF query batches (4096 each) timed; the whole grid is extrapolated from them (0 = all)")
+      ->capture_default_str();
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
 }

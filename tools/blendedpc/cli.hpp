@@ -33,6 +33,8 @@ void register_eval(CLI::App& app, Context& ctx);
 void register_render(CLI::App& app, Context& ctx);
 void register_info(CLI::App& app, Context& ctx);
 void register_bench(CLI::App& app, Context& ctx);
+void register_mesh(CLI::App& app, Context& ctx);
+void register_generate(CLI::App& app, Context& ctx);
 
 // For subcommands whose module does not exist yet: says so, exit 1.
 std::function<int()> not_built(const std::string& name, const std::string& issue);

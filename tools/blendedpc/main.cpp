@@ -58,6 +58,7 @@ int main(int argc, char** argv) {
   register_render(app, ctx);
   register_info(app, ctx);
   register_bench(app, ctx);
+  register_mesh(app, ctx);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

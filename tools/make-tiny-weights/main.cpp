@@ -1,6 +1,6 @@
 // make-tiny-weights --out DIR [--seed S] [--categories chair,table,lamp | --all-categories]
 // Writes deterministic tiny model files of every kind the edit needs, with the
-// layout of real converted files: inpaint-e-<C>, upsampler, clip-vit-l14-text
+// layout of real converted files: inpaint-e-<C>, upsampler, sdf, clip-vit-l14-text
 // (with a small BPE vocabulary learned from a prompt corpus), pointnet-seg-<C>.
 // They have random weights: their edits are not meaningful. For CLI tests, CI
 // and the demo until real models are converted.
@@ -13,6 +13,7 @@
 #include "blendedpc/metrics/clip_vision.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
 #include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/model/sdf.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/pointnet.hpp"
 #include "blendedpc/text/tiny_clip.hpp"
@@ -26,6 +27,7 @@ int main(int argc, char** argv) {
   std::string categories = "chair,table,lamp";
   bool all = false;
   int width = 32, layers = 2, heads = 2, points = 1024, up_points = 3072;
+  int sdf_points = 1024;
   int clip_width = 32, clip_layers = 2, clip_heads = 2, merges = 256;
   app.add_option("--out", out, "Models folder to write")->required();
   app.add_option("--seed", seed, "Seed of every tensor")->capture_default_str();
@@ -36,6 +38,7 @@ int main(int argc, char** argv) {
   app.add_option("--heads", heads)->capture_default_str();
   app.add_option("--points", points, "Base points (the upsampler is conditioned on them)")->capture_default_str();
   app.add_option("--upsample-points", up_points, "New points the upsampler adds")->capture_default_str();
+  app.add_option("--sdf-points", sdf_points, "Context (cloud points) of the SDF model")->capture_default_str();
   app.add_option("--clip-width", clip_width)->capture_default_str();
   app.add_option("--clip-layers", clip_layers)->capture_default_str();
   app.add_option("--clip-heads", clip_heads)->capture_default_str();
@@ -67,6 +70,10 @@ int main(int argc, char** argv) {
     }
     write(bpc::model::tiny_upsampler_weights(bpc::model::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
           "upsampler.safetensors");
+    // Point-E's SDF model (mesh): tiny width and context, the real layer layout.
+    write(bpc::model::tiny_sdf_weights(bpc::model::sdf_config(width, layers, heads, layers, heads, sdf_points),
+                                       seed * 1000 + 550),
+          "sdf.safetensors");
     std::string m = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), merges);
     write(bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 768, m, seed * 1000 + 600),
           "clip-vit-l14-text.safetensors");

@@ -6,6 +6,10 @@
 //    the 3W vector is [heads, 3*dh]; head h reads q, k, v at 3*dh*h + {0, dh, 2dh}.
 //  * Split (CLIP / nn.MultiheadAttention in_proj): [all q | all k | all v];
 //    head h reads q at h*dh, k at W + h*dh, v at 2W + h*dh.
+//  * CrossKvPerHead (Point-E QKVMultiheadCrossAttention, point_e/models/perceiver.py):
+//    queries and keys/values come from two buffers (see cross_attention): q [Tq, W]
+//    with head h at dh*h; kv [T, 2W] is [heads, 2*dh], head h reads k at 2*dh*h
+//    and v at 2*dh*h + dh.
 // Scores are q.k / sqrt(dh) (Point-E scales q and k by dh^-1/4 each: the same
 // product up to rounding), softmax over keys in float32, optional causal mask.
 //
@@ -20,7 +24,7 @@
 
 namespace bpc::nn {
 
-enum class QkvLayout { PerHeadFused, Split };
+enum class QkvLayout { PerHeadFused, Split, CrossKvPerHead };
 
 struct AttentionSpec {
   int width = 0;
@@ -47,5 +51,11 @@ struct AttentionScratch {
 void attention(const AttentionSpec& spec, const float* qkv, int t, float* out,
                AttentionScratch& scratch, int q0 = 0, int tq = -1, const float* key_log_weight = nullptr,
                int ldo = 0);
+
+// Cross-attention (spec.layout CrossKvPerHead, never causal): tq queries q
+// (row stride ldq) against t keys/values kv (row stride ldkv); the same kernel
+// as self-attention with the queries read from their own buffer.
+void cross_attention(const AttentionSpec& spec, const float* q, int tq, int ldq, const float* kv, int t,
+                     int ldkv, float* out, AttentionScratch& scratch, int ldo = 0);
 
 }  // namespace bpc::nn
