@@ -141,6 +141,15 @@ if fetch upsample_40m.pt "" "$POINTE/upsample_40m.pt"; then
   step "$models/upsampler.safetensors" convert pointe "$src/upsample_40m.pt" --out "$models/upsampler.safetensors"
 else failed=1; fi
 
+# ---- text-to-point-cloud and meshing (blendedpc generate / mesh; point_e/models/download.py) ----
+if fetch base_40m_textvec.pt "" "$POINTE/base_40m_textvec.pt"; then
+  step "$models/pointe-base40m-textvec.safetensors" \
+    convert pointe "$src/base_40m_textvec.pt" --out "$models/pointe-base40m-textvec.safetensors"
+else failed=1; fi
+if fetch sdf.pt "" "$POINTE/sdf.pt"; then
+  step "$models/sdf.safetensors" convert pointe-sdf "$src/sdf.pt" --out "$models/sdf.safetensors"
+else failed=1; fi
+
 fetch bpe_simple_vocab_16e6.txt.gz "$MERGES_SHA" "$MERGES" || failed=1
 # The OpenAI archives hold fp16 weights, so f16 storage is exact and halves the files.
 if fetch ViT-L-14.pt "$CLIP_L14_SHA" "$CLIP_L14"; then

@@ -169,6 +169,95 @@ class Upsampler(nn.Module):
         return self.output_proj(h).transpose(1, 2)
 
 
+class SdfEncoderAttention(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.c_qkv = nn.Linear(w, 3 * w)  # upstream order: c_qkv, then c_proj
+        self.c_proj = nn.Linear(w, w)
+
+
+class SdfEncoderBlock(nn.Module):
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.attn = SdfEncoderAttention(w)
+        self.ln_1 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_2 = nn.LayerNorm(w)
+
+    def forward(self, x):
+        x = x + self.attn.c_proj(fused_attention(self.attn.c_qkv(self.ln_1(x)), self.heads))
+        return x + self.mlp(self.ln_2(x))
+
+
+class SdfCrossAttention(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.c_q = nn.Linear(w, w)
+        self.c_kv = nn.Linear(w, 2 * w)
+        self.c_proj = nn.Linear(w, w)
+
+
+class SdfDecoderBlock(nn.Module):
+    """Perceiver cross-attention block: per head, kv channels are [k | v]; scale dh^-1/4 on both."""
+
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.attn = SdfCrossAttention(w)
+        self.ln_1 = nn.LayerNorm(w)
+        self.ln_2 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_3 = nn.LayerNorm(w)
+
+    def forward(self, x, data):
+        q = self.attn.c_q(self.ln_1(x))
+        kv = self.attn.c_kv(self.ln_2(data))
+        b, m, w = q.shape
+        n = kv.shape[1]
+        dh = w // self.heads
+        q = q.view(b, m, self.heads, dh)
+        kv = kv.view(b, n, self.heads, 2 * dh)
+        k, v = kv[..., :dh], kv[..., dh:]
+        s = 1.0 / math.sqrt(math.sqrt(dh))
+        wgt = torch.einsum("bthc,bshc->bhts", q * s, k * s).float().softmax(dim=-1)
+        a = torch.einsum("bhts,bshc->bthc", wgt, v).reshape(b, m, w)
+        x = x + self.attn.c_proj(a)
+        return x + self.mlp(self.ln_3(x))
+
+
+class SdfStack(nn.Module):
+    def __init__(self, blocks):
+        super().__init__()
+        self.resblocks = nn.ModuleList(blocks)
+
+
+class SdfModel(nn.Module):
+    """Point-E's point cloud -> SDF model (state_dict names of CrossAttentionPointCloudSDFModel)."""
+
+    def __init__(self, w, enc_layers, enc_heads, dec_layers, dec_heads):
+        super().__init__()
+        self.encoder_input_proj = nn.Linear(3, w)
+        self.encoder = SdfStack([SdfEncoderBlock(w, enc_heads) for _ in range(enc_layers)])
+        self.decoder_input_proj = nn.Linear(3, w)
+        self.decoder = SdfStack([SdfDecoderBlock(w, dec_heads) for _ in range(dec_layers)])
+        self.ln_post = nn.LayerNorm(w)
+        self.output_proj = nn.Linear(w, 1)
+
+    def encode(self, clouds):
+        h = self.encoder_input_proj(clouds.permute(0, 2, 1))
+        for blk in self.encoder.resblocks:
+            h = blk(h)
+        return h
+
+    def forward(self, queries, clouds):
+        lat = self.encode(clouds)
+        x = self.decoder_input_proj(queries.permute(0, 2, 1))
+        for blk in self.decoder.resblocks:
+            x = blk(x, lat)
+        return lat, self.output_proj(self.ln_post(x))[..., 0]
+
+
 def randomize(module, seed, scale=1.0):
     """Non-trivial random values for every parameter and float buffer (LayerNorm affine too),
     so that a wrong mapping or transposition shows in the outputs."""

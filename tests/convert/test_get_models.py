@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """scripts/get-models.sh after the download: --from-dir with small stand-ins under the real
-download names (chair.ckpt, chair_100.onnx, upsample_40m.pt, ViT-L-14.pt, ViT-B-32.pt,
+download names (chair.ckpt, chair_100.onnx, upsample_40m.pt, base_40m_textvec.pt, sdf.pt, ViT-L-14.pt, ViT-B-32.pt,
 bpe_simple_vocab_16e6.txt.gz, best_model.pkl + class_name_to_idx.pkl). Width 64 with head
 dim 64, so the script's default heads (width / 64) are right, as for the real files. Checks
 the models directory it fills, that 'blendedpc info' ran on each file (when the CLI is
@@ -33,6 +33,9 @@ def main():
                os.path.join(src, "chair.ckpt"))
     torch.save(models.randomize(models.Upsampler(W, L, 1, grid_dim=32), 2).state_dict(),
                os.path.join(src, "upsample_40m.pt"))
+    torch.save(models.randomize(models.PointETextVec(W, L, 1, 30, ctrl=False), 7).state_dict(),
+               os.path.join(src, "base_40m_textvec.pt"))
+    torch.save(models.randomize(models.SdfModel(W, 1, 1, 1, 1), 8).state_dict(), os.path.join(src, "sdf.pt"))
     fx = os.environ.get("BLENDEDPC_FIXTURES") or os.path.join(testlib.ROOT, "..", "shared", "fixtures")
     gz = os.path.join(fx, "tokenizer", "bpe_simple_vocab_16e6.txt.gz")
     if os.path.exists(gz):
@@ -63,6 +66,7 @@ def main():
     ck.equal("get-models.sh exit status", p.returncode, 0)
     want = {"inpaint-e-chair.safetensors": "inpaint-e", "pointnet-seg-chair.safetensors": "pointnet-seg",
             "upsampler.safetensors": "upsampler", "clip-vit-l14-text.safetensors": "clip-text",
+            "pointe-base40m-textvec.safetensors": "pointe-base", "sdf.safetensors": "pointe-sdf",
             "clip-vit-b32.safetensors": "clip", "pointnet-cls-shapetalk.safetensors": "pointnet-cls"}
     ck.equal("models directory", sorted(os.listdir(out)), sorted(want))
     for f, kind in want.items():
@@ -89,6 +93,10 @@ def main():
     r = testlib.forward(args.bpc_forward, "clip-text", os.path.join(out, "clip-vit-l14-text.safetensors"),
                         {"tokens": np.array([[vocab - 2, 5, vocab - 1] + [0] * 74], np.int32)}, d, "clip")
     ck.true("clip-vit-l14-text loads and runs", r is not None and np.all(np.isfinite(r["encode"])))
+    r = testlib.forward(args.bpc_forward, "pointe-sdf", os.path.join(out, "sdf.safetensors"),
+                        {"clouds": torch.rand(1, 3, 20, generator=g).numpy(),
+                         "queries": torch.rand(1, 3, 9, generator=g).numpy()}, d, "sdf")
+    ck.true("sdf loads and runs", r is not None and np.all(np.isfinite(r["sdf"])))
     if not args.keep:
         shutil.rmtree(d)
     ck.finish()

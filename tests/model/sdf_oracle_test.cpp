@@ -6,6 +6,7 @@
 #include <map>
 
 #include "blendedpc/model/sdf_mesh.hpp"
+#include "geometry/mesh_compare.hpp"
 #include "model_test_util.hpp"
 #include "testing/testing.hpp"
 
@@ -147,5 +148,44 @@ TEST(SdfOracle, MarchingCubesGridMatchesUpstream) {
       auto copy = ref;
       EXPECT_FALSE(centre_one_signed(copy));
     }
+  }
+}
+
+// marching_cubes_mesh after the network (README §9 steps 4-8) on the recorded
+// volumes: centring, skimage, the face swap, + min_coord, nearest-point colours.
+TEST(SdfOracle, MeshFromRecordedGridsMatchesUpstream) {
+  BPC_REQUIRE_DIR(sdf_dir());
+  auto fx = test::read_json(sdf_dir() / "fixture.json");
+  auto mesh = weights::SafeTensorsFile::open(sdf_dir() / "mesh.safetensors");
+  auto coords = floats(*mesh, "input.coords");
+  auto rgb = floats(*mesh, "input.rgb");
+  const int n = int(coords.size() / 3);
+  std::vector<float> cloud(coords.size());
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) cloud[size_t(c) * n + i] = coords[size_t(i) * 3 + c];
+  struct Case {
+    const char* file;
+    const char* volume;
+    nlohmann::json args;
+  } cases[] = {{"mesh.safetensors", "grid.sdf", fx["marching_cubes_mesh"]["args"]},
+               {"fallback.safetensors", "grid.sdf_raw", fx["fallback_case"]},
+               {"mc_stress.safetensors", "volume", fx["mc_stress"]}};
+  for (auto& c : cases) {
+    SCOPED_TRACE(c.file);
+    auto f = weights::SafeTensorsFile::open(sdf_dir() / c.file);
+    geometry::Mesh m = mesh_from_grid(floats(*f, c.volume), c.args["grid_size"].get<int>(),
+                                      c.args["side_length"].get<double>(), cloud, rgb);
+    auto rv = floats(*f, "mesh.verts");
+    auto rf = f->ints("mesh.faces");
+    std::vector<int64_t> rfaces(rf.begin(), rf.end());
+    ASSERT_EQ(m.face_count(), rfaces.size() / 3);
+    auto d = geometry::test::compare_meshes(m.verts, m.faces, rv, rfaces, 1e-5);
+    std::printf("[ mesh   ] %-22s V=%zu F=%zu max vertex dist %.2e, face mismatches %zu\n", c.file, m.vertex_count(),
+                m.face_count(), d.max_vertex_dist, d.face_mismatches);
+    EXPECT_EQ(d.unmatched_ours + d.unmatched_ref + d.face_mismatches, 0u);
+    // our vertex order is upstream's, so colours compare row by row
+    auto ref_rgb = floats(*f, "mesh.vertex_rgb");
+    ASSERT_EQ(m.rgb.size(), ref_rgb.size());
+    BPC_EXPECT_CLOSE(std::string(c.file) + " vertex rgb", m.rgb.data(), ref_rgb.data(), ref_rgb.size(), 0.0);
   }
 }

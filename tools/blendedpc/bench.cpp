@@ -45,6 +45,7 @@ struct BenchOptions {
   bool deviation = false;  // run each fast knob on a mid-size model and measure its deviation
   int dev_width = 256, dev_layers = 4, dev_heads = 4;
   bool skip_sdf = false;
+  bool sdf_only = false;
   int sdf_grid = 128;    // marching_cubes_mesh's default grid
   int sdf_batches = 8;   // query batches of 4096 timed; the rest of the grid is extrapolated (0 = all)
 };
@@ -202,6 +203,21 @@ SdfBench bench_sdf(const BenchOptions& o) {
 
 int run_bench(const BenchOptions& o) {
   const int threads = num_threads();
+  if (o.sdf_only) {
+    const SdfBench b = bench_sdf(o);
+    nlohmann::ordered_json j;
+    j["cpu"] = cpu_model();
+    j["threads"] = threads;
+    j["gemm"] = nn::gemm_backend();
+    j["sdf_encode_s"] = b.encode_s;
+    j["sdf_grid_s"] = b.grid_s;
+    j["sdf_grid_size"] = o.sdf_grid;
+    j["sdf_grid_batches_timed"] = b.measured;
+    j["sdf_grid_batches"] = b.batches;
+    j["sdf_grid_gflops"] = b.gflops;
+    std::printf("%s\n", o.json ? j.dump().c_str() : j.dump(2).c_str());
+    return 0;
+  }
   // --edit also loads a CLIP-sized text tower (below); its file is written
   // first, before the models are in memory, so the writer's buffer does not
   // raise the peak RSS.
@@ -608,6 +624,7 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->add_option("--dev-width", o->dev_width, "--deviation model width")->capture_default_str();
   sub->add_option("--dev-layers", o->dev_layers, "--deviation model layers")->capture_default_str();
   sub->add_option("--dev-heads", o->dev_heads, "--deviation model heads")->capture_default_str();
+  sub->add_flag("--sdf-only", o->sdf_only, "Only the SDF model's grid evaluation");
   sub->add_flag("--no-sdf", o->skip_sdf, "Skip the SDF model's grid evaluation (sdf_grid_s)");
   sub->add_option("--sdf-grid", o->sdf_grid, "SDF grid samples per side")->capture_default_str();
   sub->add_option("--sdf-batches", o->sdf_batches,

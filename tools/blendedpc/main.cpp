@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
   register_info(app, ctx);
   register_bench(app, ctx);
   register_mesh(app, ctx);
+  register_generate(app, ctx);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -9,6 +9,7 @@
 //                 an input "guided_only" (any tensor) computes only `out`
 //   pointe-base   x, t, embeddings -> out [B,12,N]   (plain Point-E base40M-textvec)
 //   upsampler     x [B,6,N], t [B], low_res [B,6,M] -> out [B,12,N]
+//   pointe-sdf    clouds [B,3,N], queries [B,3,M] -> latents [B,N,W], sdf [B,M]
 //   clip-text     tokens [B,ctx] -> encode [B,E]; with prompts (U8, a JSON list of strings) and
 //   (or clip)     merges in the file: prompt_tokens [P,ctx] I32 and prompt_encode [P,E]
 //   clip-vision   pixels [B,3,R,R] -> image_features [B,E]  (also for a "clip" file given pixels)
@@ -27,6 +28,7 @@
 #include "blendedpc/metrics/clip_vision.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
 #include "blendedpc/model/inpaint_e.hpp"
+#include "blendedpc/model/sdf.hpp"
 #include "blendedpc/model/upsampler.hpp"
 #include "blendedpc/segment/pointnet.hpp"
 #include "blendedpc/text/clip_text.hpp"
@@ -126,6 +128,23 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
       m.forward_plain(x, t, emb, y, c.out_channels);
       out.add_f32(kind == "inpaint-e" ? "out_plain" : "out", ys, y.data());
     }
+  } else if (kind == "pointe-sdf") {
+    weights::Shape cs, qs;
+    auto clouds = floats(*in, "clouds", &cs);
+    auto queries = floats(*in, "queries", &qs);
+    auto m = model::SdfModel::load(model_path);
+    load_s = seconds_since(t0);
+    t0 = Clock::now();
+    const int b = int(cs.at(0)), n = int(cs.at(2)), q = int(qs.at(2)), w = m.config().width;
+    std::vector<float> lat(size_t(b) * n * w), sdf(size_t(b) * q);
+    for (int i = 0; i < b; ++i) {
+      auto e = m.encode(std::span<const float>(clouds.data() + size_t(i) * 3 * n, size_t(3) * n));
+      std::copy(e.latents.begin(), e.latents.end(), lat.begin() + size_t(i) * n * w);
+      m.predict(e, std::span<const float>(queries.data() + size_t(i) * 3 * q, size_t(3) * q),
+                std::span<float>(sdf.data() + size_t(i) * q, size_t(q)));
+    }
+    out.add_f32("latents", {b, n, w}, lat.data());
+    out.add_f32("sdf", {b, q}, sdf.data());
   } else if (kind == "upsampler") {
     auto x = floats(*in, "x", nullptr);
     auto t = ints(*in, "t");

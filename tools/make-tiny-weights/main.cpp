@@ -1,6 +1,6 @@
 // make-tiny-weights --out DIR [--seed S] [--categories chair,table,lamp | --all-categories]
 // Writes deterministic tiny model files of every kind the edit needs, with the
-// layout of real converted files: inpaint-e-<C>, upsampler, sdf, clip-vit-l14-text
+// layout of real converted files: inpaint-e-<C>, upsampler, pointe-base40m-textvec, sdf, clip-vit-l14-text
 // (with a small BPE vocabulary learned from a prompt corpus), pointnet-seg-<C>.
 // They have random weights: their edits are not meaningful. For CLI tests, CI
 // and the demo until real models are converted.
@@ -13,6 +13,7 @@
 #include "blendedpc/metrics/clip_vision.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
 #include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/model/pointe_base.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/pointnet.hpp"
@@ -70,6 +71,9 @@ int main(int argc, char** argv) {
     }
     write(bpc::model::tiny_upsampler_weights(bpc::model::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
           "upsampler.safetensors");
+    // Plain Point-E base40M-textvec (generate): the Inpaint-E trunk without control blocks.
+    write(bpc::model::tiny_pointe_base_weights(bpc::model::inpaint_e_config(width, layers, heads, points), seed * 1000 + 540),
+          "pointe-base40m-textvec.safetensors");
     // Point-E's SDF model (mesh): tiny width and context, the real layer layout.
     write(bpc::model::tiny_sdf_weights(bpc::model::sdf_config(width, layers, heads, layers, heads, sdf_points),
                                        seed * 1000 + 550),
