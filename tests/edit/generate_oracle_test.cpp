@@ -126,8 +126,8 @@ TEST(GenerateOracle, BothStagesWithRecordedNoiseMatchUpstream) {
     ASSERT_EQ(r.samples.size(), ref.size());
     // xyz and RGB (0..255) apart, so the colours' range does not loosen the coordinates
     const size_t half = ref.size() / 2;
-    BPC_EXPECT_CLOSE(p + ".samples xyz (base | upsampled)", r.samples.data(), ref.data(), half, 1e-3);
-    BPC_EXPECT_CLOSE(p + ".samples RGB (base | upsampled)", r.samples.data() + half, ref.data() + half, half, 1e-3);
+    BPC_EXPECT_CLOSE(p + ".samples xyz (base | upsampled)", r.samples.data(), ref.data(), half, 1e-4);
+    BPC_EXPECT_CLOSE(p + ".samples RGB (base | upsampled)", r.samples.data() + half, ref.data() + half, half, 1e-4);
     EXPECT_EQ(r.base_calls, 2 * o.steps - 1);
     EXPECT_EQ(r.upsampler_calls, 2 * o.upsample_steps - 1);
   }

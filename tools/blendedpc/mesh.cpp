@@ -81,7 +81,10 @@ int run_mesh(const MeshCliOptions& o, const Context& ctx) {
   basis = p.to_source(basis);
   Eigen::Matrix3f lin;
   for (int c = 0; c < 3; ++c) lin.col(c) = (basis.row(c + 1) - basis.row(0)).transpose();
-  if (lin.determinant() < 0)
+  const float det = lin(0, 0) * (lin(1, 1) * lin(2, 2) - lin(1, 2) * lin(2, 1)) -
+                    lin(0, 1) * (lin(1, 0) * lin(2, 2) - lin(1, 2) * lin(2, 0)) +
+                    lin(0, 2) * (lin(1, 0) * lin(2, 1) - lin(1, 1) * lin(2, 0));
+  if (det < 0)
     for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
   io::write_mesh(out, m);
   if (!ctx.quiet)
