@@ -113,7 +113,7 @@ TEST(GenerateOracle, BothStagesWithRecordedNoiseMatchUpstream) {
     int seen = 0;
     auto observe = [&](const diffusion::DenoiseCall& c) {
       if (c.corrector) return;
-      auto st = bpc::testing::compare(c.x, pred_x.data() + size_t(c.step) * per, per, 1e-3);
+      auto st = bpc::testing::compare(c.x, pred_x.data() + size_t(c.step) * per, per, 1e-4);
       worst_step = std::max(worst_step, st.max_abs / std::max(1.0, st.max_ref));
       ++seen;
     };
@@ -121,7 +121,7 @@ TEST(GenerateOracle, BothStagesWithRecordedNoiseMatchUpstream) {
     EXPECT_EQ(seen, o.steps);
     std::printf("[ parity ] %s base predictor inputs, 64 steps: worst max|d| / max(1, |ref|) = %.3e\n", p.c_str(),
                 worst_step);
-    EXPECT_LE(worst_step, 1e-3);
+    EXPECT_LE(worst_step, 1e-4);
     auto ref = floats(*sampler, p + ".samples");
     ASSERT_EQ(r.samples.size(), ref.size());
     // xyz and RGB (0..255) apart, so the colours' range does not loosen the coordinates
