@@ -42,5 +42,7 @@ void register_info(CLI::App& app, Context& ctx);
 void register_bench(CLI::App& app, Context& ctx);
 void register_upsample(CLI::App& app, Context& ctx);
 void register_completion(CLI::App& app, Context& ctx);
+void register_mesh(CLI::App& app, Context& ctx);
+void register_generate(CLI::App& app, Context& ctx);
 
 }  // namespace bpc::cli

@@ -133,6 +133,8 @@ int main(int argc, char** argv) {
   register_bench(app, ctx);
   register_upsample(app, ctx);
   register_completion(app, ctx);
+  register_mesh(app, ctx);
+  register_generate(app, ctx);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
