@@ -49,3 +49,8 @@ if(BLENDEDPC_INSTALL)
   install(PROGRAMS ${PROJECT_SOURCE_DIR}/scripts/convert.py ${PROJECT_SOURCE_DIR}/scripts/get-models.sh
           DESTINATION ${CMAKE_INSTALL_DATADIR}/blendedpc/scripts)
 endif()
+
+if(TARGET bpc_serve)
+  target_link_libraries(blendedpc PRIVATE bpc_serve)
+  target_compile_definitions(blendedpc PRIVATE BLENDEDPC_HAVE_SERVE)
+endif()

@@ -44,5 +44,7 @@ void register_upsample(CLI::App& app, Context& ctx);
 void register_completion(CLI::App& app, Context& ctx);
 void register_mesh(CLI::App& app, Context& ctx);
 void register_generate(CLI::App& app, Context& ctx);
+void register_view(CLI::App& app, Context& ctx);
+void register_serve(CLI::App& app, Context& ctx);
 
 }  // namespace bpc::cli

@@ -135,6 +135,8 @@ int main(int argc, char** argv) {
   register_completion(app, ctx);
   register_mesh(app, ctx);
   register_generate(app, ctx);
+  register_view(app, ctx);
+  register_serve(app, ctx);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
