@@ -12,7 +12,8 @@
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/edit/eps_models.hpp"
-#include "blendedpc/edit/pipeline.hpp"
+#include "blendedpc/edit/outputs.hpp"
+#include "blendedpc/edit/session.hpp"
 #include "blendedpc/geometry/mesh.hpp"
 #include "blendedpc/io/frames.hpp"
 #include "blendedpc/io/mesh_write.hpp"
@@ -157,6 +158,9 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
     ul.max_batch = 1;
     up.emplace(model::Upsampler::load(up_path, ul));
   }
+  // The output folder is checked before any work.
+  fs::path out = o.out_dir.empty() ? fs::path("blendedpc-out") / ("generate-" + prompt_slug(o.prompt)) : o.out_dir;
+  check_output_dir(out, false);
   std::vector<float> text;
   {
     text::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_path));
@@ -168,7 +172,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   if (int(text.size()) != base.config().clip_dim)
     throw InputError(clip_path.string(), "embeds to " + std::to_string(text.size()) + " values; the base model expects " +
                                              std::to_string(base.config().clip_dim));
-  StageSeededNoise noise(o.seed);
+  diffusion::StageSeededNoise noise(o.seed);
   say("prompt: \"" + o.prompt + "\" -> " + std::to_string(base.config().n_points) + " points" +
       (up ? " + " + std::to_string(up->config().n_points) + " upsampled" : std::string()));
   TextToCloud r = sample_text_to_cloud(base, up ? &*up : nullptr, text, noise, o.sampling, progress);
@@ -180,9 +184,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
     pc.coords = io::pointe_to_shapetalk(pc.coords);
     return pc;
   };
-  fs::path out = o.out_dir.empty() ? fs::path("blendedpc-out") / ("generate-" + prompt_slug(o.prompt)) : o.out_dir;
-  fs::path stage = out;
-  stage += ".partial-" + std::to_string(::getpid());
+  const fs::path stage = staging_folder(out);
   fs::remove_all(stage);
   fs::create_directories(stage);
   std::vector<std::string> files;
@@ -252,9 +254,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
     meta["files"] = files;
     write_text_atomically(stage / "metadata.json", meta.dump(2) + "\n");
     files.push_back("metadata.json");
-    fs::create_directories(out);
-    for (auto& f : files) fs::rename(stage / f, out / f);
-    fs::remove_all(stage);
+    publish_folder(stage, out);
   } catch (...) {
     std::error_code ec;
     fs::remove_all(stage, ec);

@@ -39,7 +39,7 @@ bool is_edit_folder(const fs::path& dir) {
   if (!fs::is_regular_file(m, ec)) return false;
   try {
     Json j = parse_ordered_json(read_file_text(m), m.string(), "an edit's metadata");
-    return j.is_object() && j.value("tool", "") == "blendedpc";
+    return j.is_object() && j.value("tool", "").rfind("blendedpc", 0) == 0;  // an edit's or generate's
   } catch (...) {
     return false;
   }
