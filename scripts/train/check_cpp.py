@@ -11,11 +11,15 @@ For the files in DIR (export.py's output):
   clip-text   the Python tokenizer (bpe.py) vs the engine's tokenizer on the
               merges embedded in the file, for every prompt of the corpus plus
               a few edge cases (ids must be equal), and the text vectors;
-  pointnet-seg  log-probabilities and labels on a generated shape.
+  pointnet-seg  log-probabilities and labels on a generated shape;
+  upsampler   the forward (random x_t, t, a generated base cloud) and the whole sampler stage
+              (model.upsample_sample vs bpc-forward upsampler-sample on the same x_T);
+  pointnet-cls  logits of generated shapes of every category (and the predicted classes);
+Each check runs when its file is in DIR.
 --randomized also writes a copy of the Inpaint-E file whose every tensor is
 replaced by random values of a realistic scale (a barely-trained model has a
 near-zero output_proj and an identity zero_conv, which would hide layout
-mistakes) and checks that too. Exit status 1 when a check fails.
+mistakes) and checks that too (the upsampler's file too). Exit status 1 when a check fails.
 """
 import argparse
 import json
@@ -161,6 +165,100 @@ def check_seg(tool, path, category, tmp):
         FAILED.append("seg labels")
 
 
+def upsampler_inputs(net, B, seed):
+    rng = np.random.default_rng(seed)
+    low = np.zeros((B, 6, net.cond_points), np.float32)
+    for b in range(B):
+        pts, _, _ = F.sample_shape(F.rng_for(seed, b, 80), F.CATEGORIES[b % 3], 1024, "none")
+        low[b] = to_pointe_raw(pts[F.fps(pts, net.cond_points, 0)])
+        low[b, 3:] = rng.uniform(0, 255, size=(3, net.cond_points))  # colours exercise channel_scales
+    x = (rng.standard_normal((B, 6, net.n_points)) * 0.8).astype(np.float32)
+    t = np.array([0, 1023, 511, 3][:B], np.int32)
+    return x, t, low
+
+
+def load_upsampler(path):
+    t, kind, cfg = E.read(path)
+    grid_dim = t["clip_embed.0.weight"].shape[0]
+    net = M.Upsampler(cfg["width"], cfg["layers"], cfg["heads"], cfg["n_points"], cfg["cond_points"],
+                      cfg.get("grid_tokens", 256), grid_dim)
+    return E.load_into(net, t), cfg
+
+
+def check_upsampler(tool, path, tmp, tag, sample_steps=0):
+    net, cfg = load_upsampler(path)
+    x, tt, low = upsampler_inputs(net, 4, 4)
+    with torch.no_grad():
+        n64 = net.double()
+        ref64 = n64(torch.from_numpy(x).double(), torch.from_numpy(tt).long(), torch.from_numpy(low).double()).numpy()
+        full = n64(torch.from_numpy(x[:1]).double(), torch.from_numpy(tt[:1]).long(),
+                   torch.from_numpy(low[:1]).double(), full_grid=True).numpy()
+    out = bpc(tool, "upsampler", path, OrderedDict(x=x, t=tt, low_res=low), tmp, tag)
+    print("  output range %.3g..%.3g" % (ref64.min(), ref64.max()))
+    report("%s: upsampler out vs float64" % tag, out["out"], ref64)
+    report("%s: PyTorch one grid token vs %d" % (tag, net.grid_tokens), ref64[:1], full, rel=1e-9)
+    if not sample_steps:
+        return float(np.abs(out["out"] - ref64).max())
+    net = net.float()
+    low1 = low[:1].copy()
+    low1[:, 3:] = 0.0  # the base model's colours: RGB 0 (as trained)
+    g = torch.Generator().manual_seed(5)
+    x_T = torch.randn((1, 6, net.n_points), generator=g)
+    eps = [torch.zeros(1, 6, net.n_points) for _ in range(sample_steps)]  # s_churn 0: never added
+    diff = M.Diffusion(1024, "linear")
+    t0 = time.time()
+    py = M.upsample_sample(net, diff, torch.from_numpy(low1), steps=sample_steps, x_T=x_T * M.UPSAMPLE_SIGMA_MAX,
+                           eps=eps).numpy()
+    t_py = time.time() - t0
+    cpp = bpc(tool, "upsampler-sample", path, OrderedDict(low_res=low1, x_T=x_T.numpy(),
+                                                          steps=np.array([sample_steps], np.int32)), tmp, tag + "-sample")
+    print("  %d-step sampler: PyTorch %.1f s" % (sample_steps, t_py))
+    report("%s: sampled cloud xyz (C++ vs PyTorch)" % tag, cpp["samples"][:, :3], py[:, :3], rel=2e-3)
+    err = float(np.abs(cpp["samples"][:, :3] - py[:, :3]).max())
+    same = np.array_equal(cpp["samples"][:, :, :net.cond_points], low1)
+    print("  %-40s %s" % ("base points kept exactly (C++)", "yes" if same else "NO"))
+    if not same:
+        FAILED.append("upsampler base points")
+    return err
+
+
+def randomized_upsampler(path, out_path, seed=9):
+    """randomized_copy for the upsampler, channel_scales / channel_biases kept (buffers)."""
+    t, kind, cfg = E.read(path)
+    rng = np.random.default_rng(seed)
+    r = OrderedDict()
+    for k, v in t.items():
+        if k.startswith("channel_"):
+            r[k] = v
+        elif v.ndim >= 2:
+            r[k] = (rng.standard_normal(v.shape) / np.sqrt(v[0].size)).astype(np.float32)
+        elif k.endswith(".weight"):
+            r[k] = (1.0 + 0.1 * rng.standard_normal(v.shape)).astype(np.float32)
+        else:
+            r[k] = (0.1 * rng.standard_normal(v.shape)).astype(np.float32)
+    E.write(out_path, kind, cfg, r, "f16")
+
+
+def check_cls(tool, path, tmp):
+    t, kind, cfg = E.read(path)
+    net = E.load_into(M.PointNetCls(int(cfg["n_classes"])), t)
+    X = []
+    for b in range(6):
+        pts, _, _ = F.sample_shape(F.rng_for(6, b, 81), F.CATEGORIES[b % 3], 2048, "quarter")
+        X.append(M.center_in_unit_sphere(pts[F.fps(pts, 1024, 0)]).T)
+    X = np.stack(X).astype(np.float32)
+    with torch.no_grad():
+        ref = net.double()(torch.from_numpy(X).double()).numpy()
+    out = bpc(tool, "pointnet-cls", path, OrderedDict(points=X), tmp, "cls")
+    report("pointnet-cls logits", out["logits"], ref, rel=1e-4)
+    same = np.array_equal(out["logits"].argmax(1), ref.argmax(1))
+    print("  %-40s %s (%s)" % ("pointnet-cls classes", "equal" if same else "DIFFER",
+                               ", ".join(cfg["class_names"][i] for i in ref.argmax(1))))
+    if not same:
+        FAILED.append("cls classes")
+    return float(np.abs(out["logits"] - ref).max())
+
+
 def check_edit(blendedpc, models, category, tmp, steps=16, t_r=5, guidance=3.0):
     """The whole blended edit: `blendedpc edit --record-noise` on a generated shape, then the same
     copy and edit passes in PyTorch (model.karras_sample) on the engine's own sampled points,
@@ -228,18 +326,34 @@ def main(argv=None):
     ap.add_argument("--keep", action="store_true")
     ap.add_argument("--blendedpc", default="", help="the CLI: also compare a whole blended edit")
     ap.add_argument("--edit-steps", type=int, default=16)
+    ap.add_argument("--upsample-steps", type=int, default=64, help="the upsampler sampler check's steps (0: off)")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     tmp = tempfile.mkdtemp(prefix="bpc-train-check-")
     ip = os.path.join(a.models, "inpaint-e-%s.safetensors" % a.category)
-    print("Inpaint-E (%s):" % ip)
-    check_inpaint(a.bpc_forward, ip, tmp, "trained")
-    if a.randomized:
-        rp = os.path.join(tmp, "inpaint-e-randomized.safetensors")
-        randomized_copy(ip, rp)
-        check_inpaint(a.bpc_forward, rp, tmp, "randomized")
-    print("CLIP text:")
-    check_clip(a.bpc_forward, os.path.join(a.models, "clip-vit-l14-text.safetensors"), tmp)
+    if os.path.exists(ip):
+        print("Inpaint-E (%s):" % ip)
+        check_inpaint(a.bpc_forward, ip, tmp, "trained")
+        if a.randomized:
+            rp = os.path.join(tmp, "inpaint-e-randomized.safetensors")
+            randomized_copy(ip, rp)
+            check_inpaint(a.bpc_forward, rp, tmp, "randomized")
+    cp = os.path.join(a.models, "clip-vit-l14-text.safetensors")
+    if os.path.exists(cp):
+        print("CLIP text:")
+        check_clip(a.bpc_forward, cp, tmp)
+    up = os.path.join(a.models, E.UPSAMPLER_FILE)
+    if os.path.exists(up):
+        print("Upsampler (%s):" % up)
+        check_upsampler(a.bpc_forward, up, tmp, "upsampler", a.upsample_steps)
+        if a.randomized:
+            rp = os.path.join(tmp, "upsampler-randomized.safetensors")
+            randomized_upsampler(up, rp)
+            check_upsampler(a.bpc_forward, rp, tmp, "upsampler-randomized")
+    clp = os.path.join(a.models, E.CLS_FILE)
+    if os.path.exists(clp):
+        print("Shape classifier (%s):" % clp)
+        check_cls(a.bpc_forward, clp, tmp)
     for c in F.CATEGORIES:
         sp = os.path.join(a.models, "pointnet-seg-%s.safetensors" % c)
         if os.path.exists(sp):

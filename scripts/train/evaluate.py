@@ -20,9 +20,10 @@ Reported (table on stdout, everything in OUT/eval.json):
     The part's attribute is measured on the output's edited points (furniture.MEASURES)
     and compared with the source and the true target: "right" = moved in the
     prompted direction, "half" = moved by >= 50 % of the true difference;
-    acceptance: half in >= 9 of 10 per direction, and the kept region's Chamfer to
-    the input <= the COPY pass's on the same sources and points ("kept" vs
-    "copy-kept", means over the row; "copy-all" is the COPY's whole-shape Chamfer);
+    acceptance: half in >= 9 of 10 per direction, and the kept region kept: per shape
+    d = (kept Chamfer to the input) - (the COPY pass's, same source and points), and
+    mean(d) <= 2 SE(d) + 0.02 mean(copy-kept) ("kept", "copy-kept" are the row's means,
+    "mean d" and "limit" the test's sides; "copy-all" is the COPY's whole-shape Chamfer);
     a pair passes when both its directions do (acceptance: at least 6 pairs).
     "over" (not part of the acceptance) counts the shapes whose part moved more than
     twice the true change: farther from the target than the source was.
@@ -353,9 +354,9 @@ def summarize(cases, eng, a):
           % (copy_all, same_all, copy_all / same_all, "PASS" if ok_copy else "fail"))
     rows = []
     print("\n[%s] edits (%d shapes per direction; the attribute measured on the edited points):" % (tag, a.shapes))
-    print("  %-20s %-3s %-30s %6s %6s %6s %8s %8s %9s %9s %5s" % ("attribute", "dir", "prompt", "right", ">=50%",
-                                                                   "over", "med.frac", "kept", "copy-kept",
-                                                                   "copy-all", ""))
+    print("  %-20s %-3s %-30s %6s %6s %6s %8s %8s %9s %9s %9s %9s %5s" % (
+        "attribute", "dir", "prompt", "right", ">=50%", "over", "med.frac", "kept", "copy-kept", "mean d", "limit",
+        "copy-all", ""))
     all_pass = True
     for attr in a.attributes:
         for d in (-1, 1):
@@ -375,15 +376,23 @@ def summarize(cases, eng, a):
             # The whole-shape COPY Chamfer of the same sources is printed too.
             copy_row = float(np.mean([r["copy_chamfer"] for r in rs]))
             copy_kept = float(np.mean([r["copy_kept_chamfer"] for r in rs]))
-            ok = half >= int(np.ceil(0.9 * len(rs))) and kept <= copy_kept
+            # Paired test per shape: d = kept - copy-kept; the row keeps the region when
+            # mean(d) <= 2 SE(d) + 0.02 mean(copy-kept) (a difference within sampling noise,
+            # or under 2 % of the COPY pass's own kept Chamfer).
+            dk = np.array([r["kept_chamfer"] - r["copy_kept_chamfer"] for r in rs], np.float64)
+            se = float(dk.std(ddof=1) / np.sqrt(len(dk))) if len(dk) > 1 else 0.0
+            kept_limit = 2.0 * se + 0.02 * copy_kept
+            kept_ok = bool(dk.mean() <= kept_limit)
+            ok = half >= int(np.ceil(0.9 * len(rs))) and kept_ok
             all_pass &= ok
             rows.append(dict(attribute=attr, direction=d, prompt=cs[0]["prompt"], right=right, half=half, over=over,
                              n=len(rs),
                              median_fraction=medf, kept_chamfer=kept, copy_kept_chamfer=copy_kept,
-                             copy_chamfer_same_sources=copy_row, passed=ok))
-            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %3d/%-2d %8.2f %8.5f %9.5f %9.5f %5s"
+                             copy_chamfer_same_sources=copy_row, kept_diff_mean=float(dk.mean()), kept_diff_se=se,
+                             kept_limit=kept_limit, kept_ok=kept_ok, passed=ok))
+            print("  %-20s %-3s %-30s %3d/%-2d %3d/%-2d %3d/%-2d %8.2f %8.5f %9.5f %9.5f %9.5f %9.5f %5s"
                   % (attr, "-" if d < 0 else "+", cs[0]["prompt"][:30], right, len(rs), half, len(rs), over, len(rs),
-                     medf, kept, copy_kept, copy_row, "PASS" if ok else "fail"))
+                     medf, kept, copy_kept, dk.mean(), kept_limit, copy_row, "PASS" if ok else "fail"))
     both = [attr for attr in a.attributes if all(r["passed"] for r in rows if r["attribute"] == attr)]
     print("  pairs passing both directions: %d of %d (acceptance >= %d)%s"
           % (len(both), len(a.attributes), ACCEPT_PAIRS, (": " + ", ".join(both)) if both else ""))

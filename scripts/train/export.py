@@ -14,8 +14,13 @@ Writes into MODELS_DIR (the layout of shared/design/architecture.md "Weight file
 Floats are stored as F16 by default so every file stays under 4 MiB; the engine widens
 them to float32 on load. The safetensors writer is scripts/convert.py's.
 
-The upsampler is not trained here: `blendedpc edit` needs --no-upsample with these files,
-or an upsampler.safetensors from elsewhere in MODELS_DIR.
+  upsampler.safetensors        kind upsampler, from DIR/upsample.pt (EMA): Point-E's upsample
+                               names (buffers channel_scales / channel_biases first), config
+                               width / layers / heads / n_points / cond_points / grid_tokens
+  pointnet-cls-furniture.safetensors kind pointnet-cls, from DIR/cls.pt: config n_classes and
+                               class_names (the class-name -> index map)
+  sdf.safetensors              kind point-e-sdf, from DIR/sdf.pt (EMA)
+Each is written when its checkpoint is in DIR; a folder without ckpt.pt exports only those.
 """
 import argparse
 import importlib.util
@@ -104,10 +109,54 @@ def seg_tensors(net):
     return np_state(net.state_dict())  # fxia22 names; num_batches_tracked stays I64
 
 
+CLS_FILE, UPSAMPLER_FILE, SDF_FILE = "pointnet-cls-furniture.safetensors", "upsampler.safetensors", "sdf.safetensors"
+
+
+def export_extra(run, out, weights="ema", dtype="f16"):
+    """The upsampler, the shape classifier and the SDF model of a run folder, where present."""
+    sizes = {}
+    up = os.path.join(run, "upsample.pt")
+    if os.path.exists(up):
+        st = torch.load(up, map_location="cpu")
+        c = st["config"]
+        net = M.Upsampler(c["width"], c["layers"], c["heads"], c["n_points"], c["cond_points"], c["grid_tokens"],
+                          c["grid_dim"])
+        net.load_state_dict(st["ema"][0] if weights == "ema" else st["model"])
+        ucfg = OrderedDict(width=c["width"], layers=c["layers"], heads=c["heads"], n_points=c["n_points"],
+                           cond_points=c["cond_points"], grid_tokens=c["grid_tokens"], schedule="linear",
+                           trained_steps=st["step"], trained_minutes=round(st["seconds"] / 60, 1), weights=weights,
+                           source="scripts/train (procedural furniture)", train_config=c)
+        p = os.path.join(out, UPSAMPLER_FILE)
+        sizes[p] = write(p, "upsampler", ucfg, np_state(net.state_dict()), dtype)
+    cp = os.path.join(run, "cls.pt")
+    if os.path.exists(cp):
+        st = torch.load(cp, map_location="cpu")
+        net = M.PointNetCls(len(st["classes"]))
+        net.load_state_dict(st["model"])
+        ccfg = OrderedDict(n_classes=len(st["classes"]), class_names=list(st["classes"]),
+                           n_points=max(int(v) for v in str(st["config"]["cls_points"]).split(",")),
+                           input="center_in_unit_sphere of a ShapeTalk-frame (Y up) cloud",
+                           trained_steps=st["step"], trained_minutes=round(st["seconds"] / 60, 1),
+                           source="scripts/train (procedural furniture)", train_config=st["config"])
+        p = os.path.join(out, CLS_FILE)
+        sizes[p] = write(p, "pointnet-cls", ccfg, np_state(net.state_dict()), dtype)
+    sp = os.path.join(run, "sdf.pt")
+    if os.path.exists(sp):
+        st = torch.load(sp, map_location="cpu")
+        net = M.sdf_from_config(st["config"])
+        net.load_state_dict(st["ema"][0] if weights == "ema" else st["model"])
+        p = os.path.join(out, SDF_FILE)
+        sizes[p] = write(p, M.SDF_KIND, M.sdf_file_config(st["config"], st["step"], st["seconds"]),
+                         np_state(net.state_dict()), dtype)
+    return sizes
+
+
 def export_run(run, out, weights="ema", dtype="f16", categories=("chair", "table", "lamp")):
     os.makedirs(out, exist_ok=True)
+    sizes = export_extra(run, out, weights, dtype)
+    if not os.path.exists(os.path.join(run, "ckpt.pt")):
+        return sizes
     cfg, merges, net, clip, st = load_run(run, weights)
-    sizes = {}
     it = inpaint_tensors(net)
     icfg = OrderedDict(width=cfg["width"], layers=cfg["layers"], heads=cfg["heads"], n_points=cfg["points"],
                        clip_dim=cfg["embed_dim"], trained_steps=st["step"], trained_minutes=round(st["seconds"] / 60, 1),

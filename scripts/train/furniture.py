@@ -726,6 +726,88 @@ def make_pair(rng, category=None, attribute=None, direction=None, n_dense=2048, 
     raise RuntimeError("could not make a valid %s pair in %d tries" % (attribute or category, max_tries))
 
 
+# ---------------------------------------------------------------------------------------------
+# Signed distances of the primitives (the SDF model's training target). Negative inside. Boxes,
+# closed frustums and spheres are solids (exact SDF); open frustums (shades, back slats) and dome
+# caps are surfaces of no thickness, taken as shells of half-thickness SHELL_HALF_THICKNESS in the
+# normalised frame (exact distance to the surface minus it).
+
+SHELL_HALF_THICKNESS = 0.004
+
+
+def _seg_dist2(px, py, ax, ay, bx, by):
+    """Squared distance of 2-D points (px, py) to the segment a-b."""
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    t = np.clip(((px - ax) * dx + (py - ay) * dy) / L2, 0.0, 1.0) if L2 > 0 else np.zeros_like(px)
+    return (px - ax - t * dx) ** 2 + (py - ay - t * dy) ** 2
+
+
+def box_sdf(b, q):
+    loc = np.abs((q - b.c) @ b.R) - b.h
+    out = np.linalg.norm(np.maximum(loc, 0.0), axis=1)
+    return out + np.minimum(loc.max(axis=1), 0.0)
+
+
+def frustum_distance(f, q):
+    """(unsigned distance to the surface [n], solid) in the frustum's (radius, axial) half-plane."""
+    v = q - f.p0
+    z = v @ f.axis
+    rho = np.linalg.norm(v - z[:, None] * f.axis, axis=1)
+    d2 = _seg_dist2(rho, z, f.r0, 0.0, f.r1, f.len)
+    if f.cap0:
+        d2 = np.minimum(d2, _seg_dist2(rho, z, 0.0, 0.0, f.r0, 0.0))
+    if f.cap1:
+        d2 = np.minimum(d2, _seg_dist2(rho, z, 0.0, f.len, f.r1, f.len))
+    d = np.sqrt(d2)
+    if f.cap0 and f.cap1:
+        inside = (z >= 0) & (z <= f.len) & (rho <= f.r0 + (f.r1 - f.r0) * np.clip(z / f.len, 0, 1))
+        return np.where(inside, -d, d), True
+    return d, False
+
+
+def cap_distance(c, q):
+    v = q - c.c
+    r = np.linalg.norm(v, axis=1)
+    if c.cos_max <= -1.0:  # a whole sphere: a solid
+        return r - c.R, True
+    h = v @ c.up
+    rho = np.sqrt(np.maximum(r * r - h * h, 0.0))
+    cos_t = np.where(r > 0, h / np.maximum(r, 1e-300), 1.0)
+    sin_m = math.sqrt(max(0.0, 1 - c.cos_max ** 2))
+    rim = np.hypot(rho - c.R * sin_m, h - c.R * c.cos_max)
+    return np.where(cos_t >= c.cos_max, np.abs(r - c.R), rim), False
+
+
+def shape_sdf(shape, q, scale, shell=SHELL_HALF_THICKNESS):
+    """Signed distance of the union of a Shape's primitives at q [n, 3] (the shape's own frame),
+    in units of `scale` x the shape's (the normalised frame): min over the primitives."""
+    best = np.full(len(q), np.inf)
+    for pr, _ in shape.prims:
+        if isinstance(pr, Box):
+            d = box_sdf(pr, q) * scale
+        else:
+            d, solid = frustum_distance(pr, q) if isinstance(pr, Frustum) else cap_distance(pr, q)
+            d = d * scale if solid else d * scale - shell
+        best = np.minimum(best, d)
+    return best
+
+
+def sample_shape_sdf(rng, category, n_dense=2048, yaw="quarter"):
+    """sample_shape's draw (the same points for the same rng) and sdf(q): q [n, 3] in the same
+    normalised ShapeTalk frame -> signed distances [n] (negative inside)."""
+    s = random_shape(category, rng)
+    pts, lab = s.sample(n_dense, rng)
+    R = rot_y(yaw_angle(rng, yaw))
+    pts = pts @ R.T
+    c, sc = bbox_normalization(pts)
+    pts = apply_norm(pts, (c, sc))
+
+    def sdf(q):
+        return shape_sdf(s, (np.asarray(q, np.float64) / sc + c) @ R, sc)  # back to the shape's frame
+    return pts.astype(np.float32), lab, s.params, sdf
+
+
 def sample_shape(rng, category, n_dense=2048, yaw="quarter"):
     """One normalised shape: (points [n_dense, 3] ShapeTalk frame, labels, params)."""
     s = random_shape(category, rng)

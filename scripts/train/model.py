@@ -196,6 +196,241 @@ class InpaintE(nn.Module):
 
 
 # ---------------------------------------------------------------------------------------------
+# Point-E upsampler (point_e/models/transformer.py CLIPImageGridUpsamplePointDiffusionTransformer)
+
+def plain_attention(qkv, heads, key_bias=None):
+    """fused_attention with an additive per-key logit bias [T] (None = plain)."""
+    if key_bias is None:
+        return fused_attention(qkv, heads)
+    b, t, c = qkv.shape
+    dh = c // heads // 3
+    x = qkv.view(b, t, heads, 3 * dh).permute(0, 2, 1, 3)
+    q, k, v = x[..., :dh], x[..., dh:2 * dh], x[..., 2 * dh:]
+    s = 1.0 / math.sqrt(math.sqrt(dh))
+    w = torch.matmul(q * s, (k * s).transpose(-1, -2)) + key_bias.to(qkv.dtype)
+    w = (w.float() if w.dtype in (torch.float16, torch.bfloat16) else w).softmax(dim=-1).to(qkv.dtype)
+    return torch.matmul(w, v).permute(0, 2, 1, 3).reshape(b, t, heads * dh)
+
+
+class PlainAttention(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.c_qkv = nn.Linear(w, 3 * w)
+        self.c_proj = nn.Linear(w, w)
+
+
+class PlainBlock(nn.Module):
+    """ResidualAttentionBlock (pointe.md §2.3): x += c_proj(attn(c_qkv(ln_1 x))); x += mlp(ln_2 x)."""
+
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.attn = PlainAttention(w)
+        self.ln_1 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_2 = nn.LayerNorm(w)
+
+    def forward(self, x, key_bias=None):
+        x = x + self.attn.c_proj(plain_attention(self.attn.c_qkv(self.ln_1(x)), self.heads, key_bias))
+        return x + self.mlp(self.ln_2(x))
+
+
+class _PlainBackbone(nn.Module):
+    def __init__(self, w, layers, heads):
+        super().__init__()
+        self.resblocks = nn.ModuleList([PlainBlock(w, heads) for _ in range(layers)])
+
+
+UPSAMPLE_CHANNEL_SCALES = [2.0, 2.0, 2.0, 0.007843137255, 0.007843137255, 0.007843137255]  # configs.py "upsample"
+UPSAMPLE_CHANNEL_BIASES = [0.0, 0.0, 0.0, -1.0, -1.0, -1.0]
+
+
+class Upsampler(nn.Module):
+    """x [B,6,N] (scaled noisy new points), t [B] int, low_res [B,6,M] (UNSCALED base cloud) ->
+    [B,12,N]. Sequence [time, grid (grid_tokens), low_res (M), x (N)] (pointe.md §2.6); the
+    image grid is all zeros (BlendedPC never passes an image), so its grid_tokens identical tokens
+    are carried as ONE token whose key counts grid_tokens times (logit + log grid_tokens): exact,
+    as the engine does (src/model/upsampler.cpp). full_grid=True builds all of them (a check)."""
+
+    def __init__(self, width=128, layers=4, heads=4, n_points=768, cond_points=256, grid_tokens=256, grid_dim=1024,
+                 init_scale=0.25):
+        super().__init__()
+        self.cfg = dict(width=width, layers=layers, heads=heads, n_points=n_points, cond_points=cond_points,
+                        grid_tokens=grid_tokens)
+        self.w, self.heads, self.n_points, self.cond_points = width, heads, n_points, cond_points
+        self.grid_tokens, self.grid_dim = grid_tokens, grid_dim
+        # buffers first: upstream's state_dict order (spec Appendix A "upsample")
+        self.register_buffer("channel_scales", torch.tensor(UPSAMPLE_CHANNEL_SCALES, dtype=torch.float32))
+        self.register_buffer("channel_biases", torch.tensor(UPSAMPLE_CHANNEL_BIASES, dtype=torch.float32))
+        self.time_embed = Mlp(width)
+        self.ln_pre = nn.LayerNorm(width)
+        self.backbone = _PlainBackbone(width, layers, heads)
+        self.ln_post = nn.LayerNorm(width)
+        self.input_proj = nn.Linear(6, width)
+        self.output_proj = nn.Linear(width, 12)
+        self.cond_point_proj = nn.Linear(6, width)
+        self.clip_embed = nn.Sequential(nn.LayerNorm(grid_dim), nn.Linear(grid_dim, width))
+        std = init_scale * math.sqrt(1.0 / width)  # init_linear (pointe.md §1 notes)
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.normal_(m.weight, std=std)
+                nn.init.zeros_(m.bias)
+        nn.init.zeros_(self.output_proj.weight)
+        nn.init.zeros_(self.output_proj.bias)
+
+    def forward(self, x, t, low_res, full_grid=False):
+        b = x.shape[0]
+        dt = self.input_proj.weight.dtype
+        te = self.time_embed(timestep_embedding(t, self.w).to(dt))
+        low = low_res * self.channel_scales[None, :, None].to(dt) + self.channel_biases[None, :, None].to(dt)
+        lt = self.cond_point_proj(low.transpose(1, 2))
+        g = self.clip_embed(torch.zeros(1, 1, self.grid_dim, dtype=dt, device=x.device))
+        ng = self.grid_tokens if full_grid else 1
+        h = torch.cat([te[:, None], g.expand(b, ng, -1), lt, self.input_proj(x.transpose(1, 2))], dim=1)
+        h = self.ln_pre(h)
+        kb = None
+        if not full_grid:
+            kb = torch.zeros(h.shape[1], dtype=torch.float32, device=x.device)
+            kb[1] = math.log(self.grid_tokens)
+        for blk in self.backbone.resblocks:
+            h = blk(h, kb)
+        h = self.ln_post(h)[:, -self.n_points:]
+        return self.output_proj(h).transpose(1, 2)
+
+
+class UpsamplerAsDenoiser(nn.Module):
+    """The InpaintE call signature karras_sample uses: model(x, t, emb, guidance) with the
+    guidance slot carrying the upsampler's low_res (emb ignored; guidance scale 0)."""
+
+    def __init__(self, up):
+        super().__init__()
+        self.up = up
+
+    def forward(self, x, t, emb, low_res):
+        return self.up(x, t, low_res)
+
+
+UPSAMPLE_SIGMA_MAX, UPSAMPLE_S_CHURN = 160.0, 0.0  # pointe.md §5.7: the upsampler's sampler
+
+
+@torch.no_grad()
+def upsample_sample(up, diff, low_res, steps=64, generator=None, x_T=None, eps=None):
+    """The engine's upsampler stage (src/edit/blended.cpp upsample): Karras Heun, sigma_max 160,
+    s_churn 0, no guidance, linear schedule. low_res [B,6,M] raw -> [B,6,M+N] raw (the base points
+    first, exactly as given)."""
+    b = low_res.shape[0]
+    shape = (b, 6, up.n_points)
+    if x_T is None:
+        x_T = torch.randn(shape, generator=generator) * UPSAMPLE_SIGMA_MAX
+    if eps is None:
+        eps = [torch.randn(shape, generator=generator) for _ in range(steps)]
+    emb = torch.zeros(b, 1)
+    D, _ = karras_sample(UpsamplerAsDenoiser(up), diff, emb, low_res, steps=steps, sigma_max=UPSAMPLE_SIGMA_MAX,
+                         s_churn=UPSAMPLE_S_CHURN, guidance_scale=0.0, x_T=x_T, eps=eps)
+    return torch.cat([low_res, unscale_channels(D)], dim=2)
+
+
+# ---------------------------------------------------------------------------------------------
+# Point-E SDF model (point_e/models/sdf.py CrossAttentionPointCloudSDFModel; the fixtures README
+# section 9): an encoder of plain blocks over the raw Point-E-frame cloud, a decoder of
+# query -> latents cross-attention blocks, ln_post, output_proj -> one value per query.
+
+SDF_KIND = "pointe-sdf"
+
+
+class SdfCrossAttention(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.c_q = nn.Linear(w, w)
+        self.c_kv = nn.Linear(w, 2 * w)
+        self.c_proj = nn.Linear(w, w)
+
+
+class SdfDecoderBlock(nn.Module):
+    """q += c_proj(xattn(c_q(ln_1 q), c_kv(ln_2 latents))); q += mlp(ln_3 q). Heads: Q [.., H, dh],
+    KV [.., H, 2dh] (per head key then value), both scaled by dh^-1/4."""
+
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.attn = SdfCrossAttention(w)
+        self.ln_1 = nn.LayerNorm(w)
+        self.ln_2 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_3 = nn.LayerNorm(w)
+
+    def forward(self, q, latents):
+        b, m, w = q.shape
+        n, h = latents.shape[1], self.heads
+        dh = w // h
+        qq = self.attn.c_q(self.ln_1(q)).view(b, m, h, dh).permute(0, 2, 1, 3)
+        kv = self.attn.c_kv(self.ln_2(latents)).view(b, n, h, 2 * dh).permute(0, 2, 1, 3)
+        k, v = kv[..., :dh], kv[..., dh:]
+        s = 1.0 / math.sqrt(math.sqrt(dh))
+        a = torch.matmul(qq * s, (k * s).transpose(-1, -2)).softmax(dim=-1)
+        o = torch.matmul(a, v).permute(0, 2, 1, 3).reshape(b, m, w)
+        q = q + self.attn.c_proj(o)
+        return q + self.mlp(self.ln_3(q))
+
+
+class _SdfDecoder(nn.Module):
+    def __init__(self, w, layers, heads):
+        super().__init__()
+        self.resblocks = nn.ModuleList([SdfDecoderBlock(w, heads) for _ in range(layers)])
+
+
+class PointCloudSDF(nn.Module):
+    """forward(x [B,3,M] queries, pc [B,3,N] raw Point-E-frame cloud) -> sdf [B,M]."""
+
+    def __init__(self, width=64, encoder_layers=2, encoder_heads=4, decoder_layers=2, decoder_heads=4,
+                 init_scale=0.25):
+        super().__init__()
+        self.cfg = dict(width=width, encoder_layers=encoder_layers, encoder_heads=encoder_heads,
+                        decoder_layers=decoder_layers, decoder_heads=decoder_heads, init_scale=init_scale)
+        self.encoder_input_proj = nn.Linear(3, width)
+        self.encoder = _PlainBackbone(width, encoder_layers, encoder_heads)
+        self.decoder_input_proj = nn.Linear(3, width)
+        self.decoder = _SdfDecoder(width, decoder_layers, decoder_heads)
+        self.ln_post = nn.LayerNorm(width)
+        self.output_proj = nn.Linear(width, 1)
+        std = init_scale * math.sqrt(1.0 / width)  # init_linear
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.normal_(m.weight, std=std)
+                nn.init.zeros_(m.bias)
+
+    def encode(self, pc):
+        h = self.encoder_input_proj(pc.transpose(1, 2))
+        for blk in self.encoder.resblocks:
+            h = blk(h)
+        return h  # no final LayerNorm on the encoder side
+
+    def predict(self, x, latents):
+        q = self.decoder_input_proj(x.transpose(1, 2))
+        for blk in self.decoder.resblocks:
+            q = blk(q, latents)
+        return self.output_proj(self.ln_post(q))[..., 0]
+
+    def forward(self, x, pc):
+        return self.predict(x, self.encode(pc))
+
+
+def sdf_from_config(c):
+    return PointCloudSDF(c["width"], c["encoder_layers"], c["encoder_heads"], c["decoder_layers"], c["decoder_heads"],
+                         c.get("init_scale", 0.25))
+
+
+def sdf_file_config(c, step, seconds):
+    """The metadata config of an exported SDF model: the keys of the fixture's config
+    (shared/fixtures/sdf/fixture.json) plus the training record."""
+    return dict(decoder_heads=c["decoder_heads"], decoder_layers=c["decoder_layers"], encoder_heads=c["encoder_heads"],
+                encoder_layers=c["encoder_layers"], init_scale=c.get("init_scale", 0.25), n_ctx=c["n_ctx"],
+                name="CrossAttentionPointCloudSDFModel", width=c["width"], sign="negative inside",
+                trained_steps=step, trained_minutes=round(seconds / 60, 1), source="scripts/train (procedural furniture)",
+                train_config=c)
+
+
+# ---------------------------------------------------------------------------------------------
 # CLIP text tower (pointe.md §6.2)
 
 class TextAttention(nn.Module):
@@ -342,6 +577,43 @@ def segmenter_input(shapetalk_points):
 
 
 # ---------------------------------------------------------------------------------------------
+# PointNet shape classifier (changeit3d PointcloudClassifier, describe_pc_clf defaults; the engine's
+# src/metrics/shape_classifier.cpp)
+
+CLS_CONV_DIMS = [3, 64, 64, 128, 128, 1024]
+
+
+class PointNetCls(nn.Module):
+    """points [B, 3, N] (center_in_unit_sphere) -> logits [B, C]. Names: encoder.pre_pooling_feature
+    {0,3,6,9,12} Conv1d(k=1) / {1,4,...} BN / ReLU (the last layer too); max over points;
+    decoder 0 Linear(1024, 512, no bias), 1 BN, 2 ReLU, 3 Linear(512, 256, no bias), 4 BN, 5 ReLU,
+    6 Dropout, 7 Linear(256, C)."""
+
+    def __init__(self, n_classes, dropout=0.2):
+        super().__init__()
+        layers = []
+        for i in range(5):
+            layers += [nn.Conv1d(CLS_CONV_DIMS[i], CLS_CONV_DIMS[i + 1], 1), nn.BatchNorm1d(CLS_CONV_DIMS[i + 1]),
+                       nn.ReLU()]
+        self.encoder = nn.Module()
+        self.encoder.pre_pooling_feature = nn.Sequential(*layers)
+        self.decoder = nn.Sequential(nn.Linear(1024, 512, bias=False), nn.BatchNorm1d(512), nn.ReLU(),
+                                     nn.Linear(512, 256, bias=False), nn.BatchNorm1d(256), nn.ReLU(),
+                                     nn.Dropout(dropout), nn.Linear(256, n_classes))
+
+    def forward(self, x):
+        return self.decoder(self.encoder.pre_pooling_feature(x).max(dim=2)[0])
+
+
+def center_in_unit_sphere(pc):
+    """changeit3d in_out/pointcloud.py center_in_unit_sphere on [..., N, 3] (numpy): per axis minus
+    (max + min) / 2, then divided by the largest norm (the classifier's input transform)."""
+    pc = np.asarray(pc, np.float32)
+    pc = pc - ((pc.max(axis=-2, keepdims=True) + pc.min(axis=-2, keepdims=True)) / 2.0)
+    return pc / np.linalg.norm(pc, axis=-1).max(axis=-1)[..., None, None]
+
+
+# ---------------------------------------------------------------------------------------------
 # Diffusion (pointe.md §5)
 
 def cosine_betas(T=1024):
@@ -371,12 +643,19 @@ def _discretized_gaussian_log_likelihood(x, means, log_scales, half_bin=1.0 / 25
     return torch.where(x < -0.999, log_cdf_plus, torch.where(x > 0.999, log_one_minus_cdf_min, log_delta))
 
 
-class Diffusion:
-    """Gaussian diffusion, cosine schedule, epsilon prediction, learned-range variance."""
+def linear_betas(T=1024):
+    """Point-E's "linear" schedule (the upsampler's, pointe.md §5.1): linspace(1e-4 k, 0.02 k, T), k = 1000/T."""
+    k = 1000.0 / T
+    return np.linspace(1e-4 * k, 0.02 * k, T, dtype=np.float64)
 
-    def __init__(self, T=1024):
+
+class Diffusion:
+    """Gaussian diffusion, cosine (base) or linear (upsampler) schedule, epsilon prediction,
+    learned-range variance."""
+
+    def __init__(self, T=1024, schedule="cosine"):
         self.T = T
-        b = cosine_betas(T)
+        b = cosine_betas(T) if schedule == "cosine" else linear_betas(T)
         ac = np.cumprod(1.0 - b)
         ac_prev = np.append(1.0, ac[:-1])
         post_var = b * (1.0 - ac_prev) / (1.0 - ac)

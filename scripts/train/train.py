@@ -710,10 +710,328 @@ def train_seg(a):
     return 0
 
 
+# ---------------------------------------------------------------------------------------------
+# Point-E upsampler (the base model's N points -> the rest of a dense cloud)
+
+STREAM_UP, STREAM_CLS, STREAM_SDF = 7, 9, 11
+
+
+def upsample_defaults():
+    return dict(width=128, layers=4, heads=4, cond_points=256, n_points=768, grid_tokens=256, grid_dim=1024,
+                batch=8, lr=3e-4, warmup=100, grad_clip=1.0, ema=0.999, seed=0, yaw="quarter", jitter=0.0,
+                compute="fp32", categories="chair,table,lamp")
+
+
+def upsample_example(cfg, index, stream=STREAM_UP):
+    """(low_res [6,M], rest [6,N]) raw Point-E frame, RGB 0: a (M + N)-point surface sample of a
+    procedural shape, its M FPS points as the condition and the other N as the target (Point-E's
+    upsampler data: the low-res cloud and the rest of the same dense sample)."""
+    cats = cfg["categories"].split(",")
+    rng = F.rng_for(cfg["seed"], index, stream)
+    m, n = cfg["cond_points"], cfg["n_points"]
+    pts, _, _ = F.sample_shape(rng, cats[int(rng.integers(0, len(cats)))], m + n, cfg["yaw"])
+    idx = F.fps(pts, m, int(rng.integers(0, len(pts))))
+    rest = np.setdiff1d(np.arange(len(pts)), idx)
+    rest = rest[rng.permutation(len(rest))]
+    low = pts[idx]
+    if cfg["jitter"] > 0:
+        low = low + rng.normal(0, cfg["jitter"], size=low.shape).astype(np.float32)
+    return to_pointe_raw(low), to_pointe_raw(pts[rest])
+
+
+def upsample_batch(cfg, step):
+    B = cfg["batch"]
+    low = np.zeros((B, 6, cfg["cond_points"]), np.float32)
+    x0 = np.zeros((B, 6, cfg["n_points"]), np.float32)
+    for b in range(B):
+        low[b], x0[b] = upsample_example(cfg, step * B + b)
+    rs = F.rng_for(cfg["seed"], step, STREAM_UP + 100)
+    t = rs.choice(1024, size=B, replace=False)
+    noise = rs.standard_normal(x0.shape).astype(np.float32)
+    return low, x0, t, noise
+
+
+def run_config(a, defaults, state):
+    """The run's config: the checkpoint's (a resumed run), else the defaults with the flags."""
+    if state:
+        return state["config"]
+    cfg = dict(defaults)
+    for k in cfg:
+        v = getattr(a, k, None)
+        if v is not None:
+            cfg[k] = v
+    return cfg
+
+
+def train_upsample(a):
+    """The upsampler: Point-E's objective (eps-MSE + VB with learned range, A.8's loss) on the
+    LINEAR schedule the engine samples it with (pointe.md §1 diffusion configs, §5.1)."""
+    os.makedirs(a.out, exist_ok=True)
+    ck_path = os.path.join(a.out, "upsample.pt")
+    state = torch.load(ck_path, map_location="cpu") if a.resume and os.path.exists(ck_path) else None
+    cfg = run_config(a, upsample_defaults(), state)
+    if cfg["compute"] not in ("fp32", "bf16"):
+        raise SystemExit("--compute: fp32 or bf16, not %r" % cfg["compute"])
+    torch.manual_seed(cfg["seed"])
+    net = M.Upsampler(cfg["width"], cfg["layers"], cfg["heads"], cfg["n_points"], cfg["cond_points"],
+                      cfg["grid_tokens"], cfg["grid_dim"])
+    opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"])
+    ema = Ema([net], cfg["ema"])
+    step, seconds = 0, 0.0
+    if state:
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        ema.shadow = state["ema"]
+        step, seconds = state["step"], state["seconds"]
+        print("resuming %s at step %d" % (ck_path, step))
+    if cfg["compute"] == "bf16":  # as train_inpaint: bf16 copies compute, the fp32 weights are the master
+        net_c = copy.deepcopy(net).bfloat16()
+        pairs = list(zip(net_c.parameters(), net.parameters()))
+        cdt = torch.bfloat16
+    else:
+        net_c, pairs, cdt = net, [], torch.float32
+    diff = M.Diffusion(1024, "linear")
+    print("upsampler %s params (%d cond -> %d new points), %d thread(s)"
+          % (format(sum(p.numel() for p in net.parameters()), ","), cfg["cond_points"], cfg["n_points"],
+             torch.get_num_threads()), flush=True)
+    log = open(os.path.join(a.out, "upsample-log.jsonl"), "a")
+    stop = StopRequest(a)
+    clock = RunClock(seconds, a.ckpt_minutes)
+
+    def checkpoint():
+        save_atomic(dict(config=cfg, step=step, seconds=clock.seconds(), model=net.state_dict(),
+                         optimizer=opt.state_dict(), ema=ema.shadow), ck_path)
+        print("checkpoint %s at step %d" % (ck_path, step), flush=True)
+
+    acc = dict(loss=0.0, mse=0.0, vb=0.0, n=0, t0=time.time())
+    net.train()
+    net_c.train()
+    while not stop.now(step):
+        low, x0, t, noise = upsample_batch(cfg, step)
+        low, x0 = torch.from_numpy(low), torch.from_numpy(scaled(x0))
+        t, noise = torch.from_numpy(t).long(), torch.from_numpy(noise)
+        if pairs:
+            with torch.no_grad():
+                for pc, p in pairs:
+                    pc.copy_(p)
+        x_t = diff.q_sample(x0, t, noise)
+        outp = net_c(x_t.to(cdt), t, low.to(cdt)).float()
+        mse, vb = diff.training_losses(outp, x0, x_t, t, noise)
+        loss = (mse + vb).mean()
+        for grp in opt.param_groups:
+            grp["lr"] = lr_at(step, cfg)
+        opt.zero_grad(set_to_none=True)
+        if pairs:
+            for pc, _ in pairs:
+                pc.grad = None
+            loss.backward()
+            for pc, p in pairs:
+                p.grad = None if pc.grad is None else pc.grad.float()
+        else:
+            loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), cfg["grad_clip"])
+        opt.step()
+        ema.update([net], step)
+        step += 1
+        acc["loss"] += float(loss)
+        acc["mse"] += float(mse.mean())
+        acc["vb"] += float(vb.mean())
+        acc["n"] += 1
+        if step % a.log_every == 0 or step == 1:
+            now = time.time()
+            k = acc["n"]
+            rec = dict(step=step, loss=acc["loss"] / k, mse=acc["mse"] / k, vb=acc["vb"] / k,
+                       sec_per_step=(now - acc["t0"]) / k, minutes=clock.seconds() / 60)
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            print("upsample step %6d  loss %.4f  mse %.4f  vb %.4f  %.2f s/step  %.1f min"
+                  % (step, rec["loss"], rec["mse"], rec["vb"], rec["sec_per_step"], rec["minutes"]), flush=True)
+            acc = dict(loss=0.0, mse=0.0, vb=0.0, n=0, t0=now)
+        if clock.due():
+            checkpoint()
+    checkpoint()
+    log.close()
+    return 0
+
+
+def cls_defaults():
+    return dict(batch=16, lr=1e-3, seed=0, yaw="quarter", jitter=0.004, categories="chair,table,lamp",
+                cls_points="256,512,1024")
+
+
+def sdf_defaults():
+    return dict(width=64, encoder_layers=2, encoder_heads=4, decoder_layers=2, decoder_heads=4, n_ctx=1024,
+                batch=4, lr=3e-4, warmup=100, grad_clip=1.0, ema=0.999, seed=0, yaw="quarter", sdf_queries=1024,
+                sdf_clamp=0.15, jitter=0.003, categories="chair,table,lamp")
+
+
+def cls_batch(cfg, step, stream=STREAM_CLS):
+    """A batch of procedural shapes of every category (labels = index in cfg categories), each an
+    FPS of a fresh surface sample to one of the cls_points sizes (per batch), small jitter, then
+    center_in_unit_sphere (ShapeTalk frame, Y up)."""
+    cats = cfg["categories"].split(",")
+    sizes = [int(v) for v in str(cfg["cls_points"]).split(",")]
+    B = cfg["batch"]
+    rs = F.rng_for(cfg["seed"], step, stream + 100)
+    n = sizes[int(rs.integers(0, len(sizes)))]
+    X = np.zeros((B, 3, n), np.float32)
+    Y = np.zeros(B, np.int64)
+    for b in range(B):
+        rng = F.rng_for(cfg["seed"], step * B + b, stream)
+        c = int(rng.integers(0, len(cats)))
+        pts, _, _ = F.sample_shape(rng, cats[c], max(2048, n), cfg["yaw"])
+        p = pts[F.fps(pts, n, int(rng.integers(0, len(pts))))] if n < len(pts) else pts
+        p = p + rng.normal(0, cfg["jitter"], size=p.shape)
+        X[b] = M.center_in_unit_sphere(p).T
+        Y[b] = c
+    return X, Y
+
+
+def train_cls(a):
+    """The PointNet shape classifier over the procedural categories (cross-entropy, Adam)."""
+    os.makedirs(a.out, exist_ok=True)
+    ck_path = os.path.join(a.out, "cls.pt")
+    state = torch.load(ck_path, map_location="cpu") if a.resume and os.path.exists(ck_path) else None
+    cfg = run_config(a, cls_defaults(), state)
+    cats = cfg["categories"].split(",")
+    torch.manual_seed(cfg["seed"])
+    net = M.PointNetCls(len(cats))
+    opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"])
+    step, seconds = 0, 0.0
+    if state:
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, seconds = state["step"], state["seconds"]
+        print("resuming %s at step %d" % (ck_path, step))
+    log = open(os.path.join(a.out, "cls-log.jsonl"), "a")
+    stop = StopRequest(a)
+    clock = RunClock(seconds, a.ckpt_minutes)
+
+    def checkpoint():
+        save_atomic(dict(config=cfg, step=step, seconds=clock.seconds(), model=net.state_dict(),
+                         optimizer=opt.state_dict(), classes=cats), ck_path)
+        print("checkpoint %s at step %d" % (ck_path, step), flush=True)
+
+    net.train()
+    acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, time.time()
+    while not stop.now(step):
+        X, Y = cls_batch(cfg, step)
+        X, Y = torch.from_numpy(X), torch.from_numpy(Y)
+        for grp in opt.param_groups:
+            grp["lr"] = cfg["lr"] * 0.5 ** (step // 500)
+        logits = net(X)
+        loss = torch.nn.functional.cross_entropy(logits, Y)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        step += 1
+        acc_l += float(loss)
+        acc_a += float((logits.argmax(-1) == Y).float().mean())
+        acc_n += 1
+        if step % a.log_every == 0 or step == 1:
+            now = time.time()
+            rec = dict(step=step, loss=acc_l / acc_n, acc=acc_a / acc_n, sec_per_step=(now - t0) / acc_n,
+                       minutes=clock.seconds() / 60)
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            print("cls step %5d  ce %.4f  acc %.3f  %.3f s/step" % (step, rec["loss"], rec["acc"], rec["sec_per_step"]),
+                  flush=True)
+            acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, now
+        if clock.due():
+            checkpoint()
+    checkpoint()
+    log.close()
+    return 0
+
+
+def sdf_example(cfg, index, stream=STREAM_SDF):
+    """(cloud [3, n_ctx], queries [3, Q], sdf [Q]) in the raw Point-E frame: the cloud a surface
+    sample (jittered a little: the upsampler's output is not on the surface exactly); the queries
+    half near the surface (surface points + N(0, 0.005) or N(0, 0.03)) and half uniform in the
+    marching-cubes cube (+-0.51, pc_to_mesh side_length 1.02); targets the exact signed distances
+    (furniture.shape_sdf, negative inside)."""
+    cats = cfg["categories"].split(",")
+    rng = F.rng_for(cfg["seed"], index, stream)
+    n, Q = cfg["n_ctx"], cfg["sdf_queries"]
+    pts, _, _, sdf = F.sample_shape_sdf(rng, cats[int(rng.integers(0, len(cats)))], n + Q // 2, cfg["yaw"])
+    cloud = pts[:n] + rng.normal(0, cfg["jitter"], size=(n, 3))
+    near = pts[n:]
+    h = len(near) // 2
+    near = near + np.concatenate([rng.normal(0, 0.005, size=(h, 3)), rng.normal(0, 0.03, size=(len(near) - h, 3))])
+    q = np.concatenate([near, rng.uniform(-0.51, 0.51, size=(Q - len(near), 3))])
+    d = sdf(q)
+    return (F.shapetalk_to_pointe(cloud).T.astype(np.float32), F.shapetalk_to_pointe(q).T.astype(np.float32),
+            d.astype(np.float32))
+
+
+def sdf_batch(cfg, step):
+    ex = [sdf_example(cfg, step * cfg["batch"] + b) for b in range(cfg["batch"])]
+    return tuple(np.stack([e[i] for e in ex]) for i in range(3))
+
+
+def train_sdf(a):
+    """The Point-E SDF model: MSE on the signed distance clamped to +-sdf_clamp, Adam, EMA."""
+    os.makedirs(a.out, exist_ok=True)
+    ck_path = os.path.join(a.out, "sdf.pt")
+    state = torch.load(ck_path, map_location="cpu") if a.resume and os.path.exists(ck_path) else None
+    cfg = run_config(a, sdf_defaults(), state)
+    torch.manual_seed(cfg["seed"])
+    net = M.sdf_from_config(cfg)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg["lr"])
+    ema = Ema([net], cfg["ema"])
+    step, seconds = 0, 0.0
+    if state:
+        net.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        ema.shadow = state["ema"]
+        step, seconds = state["step"], state["seconds"]
+        print("resuming %s at step %d" % (ck_path, step))
+    print("sdf model %s params, %d thread(s)" % (format(sum(p.numel() for p in net.parameters()), ","),
+                                                torch.get_num_threads()), flush=True)
+    log = open(os.path.join(a.out, "sdf-log.jsonl"), "a")
+    stop = StopRequest(a)
+    clock = RunClock(seconds, a.ckpt_minutes)
+
+    def checkpoint():
+        save_atomic(dict(config=cfg, step=step, seconds=clock.seconds(), model=net.state_dict(),
+                         optimizer=opt.state_dict(), ema=ema.shadow), ck_path)
+        print("checkpoint %s at step %d" % (ck_path, step), flush=True)
+
+    net.train()
+    acc_l, acc_n, t0 = 0.0, 0, time.time()
+    c = cfg["sdf_clamp"]
+    while not stop.now(step):
+        pc, q, d = (torch.from_numpy(v) for v in sdf_batch(cfg, step))
+        pred = net(q, pc)
+        loss = ((pred.clamp(-c, c) - d.clamp(-c, c)) ** 2).mean() / (c * c)
+        for grp in opt.param_groups:
+            grp["lr"] = lr_at(step, cfg)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), cfg["grad_clip"])
+        opt.step()
+        ema.update([net], step)
+        step += 1
+        acc_l += float(loss)
+        acc_n += 1
+        if step % a.log_every == 0 or step == 1:
+            now = time.time()
+            rec = dict(step=step, loss=acc_l / acc_n, sec_per_step=(now - t0) / acc_n, minutes=clock.seconds() / 60)
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            print("sdf step %5d  loss %.5f  %.3f s/step" % (step, rec["loss"], rec["sec_per_step"]), flush=True)
+            acc_l, acc_n, t0 = 0.0, 0, now
+        if clock.due():
+            checkpoint()
+    checkpoint()
+    log.close()
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("task", choices=["inpaint", "seg"])
+    ap.add_argument("task", choices=["inpaint", "seg", "upsample", "cls", "sdf"])
     ap.add_argument("--out", required=True, help="run folder (checkpoints, logs)")
     ap.add_argument("--minutes", type=float, default=0, help="stop after this many minutes (this session)")
     ap.add_argument("--steps", type=int, default=0, help="stop at this total step count")
@@ -729,12 +1047,20 @@ def main(argv=None):
                          "2-vCPU machine, more for GPUs")
     ap.add_argument("--category", default="chair", choices=F.CATEGORIES, help="seg: the category")
     d = default_config()
+    for k, v in list(upsample_defaults().items()) + list(cls_defaults().items()) + list(sdf_defaults().items()):
+        d.setdefault(k, v)
     for k, v in d.items():  # every config value can be overridden on a fresh run
         ap.add_argument("--" + k.replace("_", "-"), type=type(v), default=None, help="default %s" % (v,))
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
     if a.device.startswith("cuda") and not torch.cuda.is_available():
         raise SystemExit("--device %s: no CUDA device available" % a.device)
+    if a.task == "upsample":
+        return train_upsample(a)
+    if a.task == "cls":
+        return train_cls(a)
+    if a.task == "sdf":
+        return train_sdf(a)
     return train_inpaint(a) if a.task == "inpaint" else train_seg(a)
 
 

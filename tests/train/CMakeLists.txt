@@ -16,3 +16,11 @@ add_test(NAME train.BundledModelsRunTheSameInTheEngine
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(train.BundledModelsRunTheSameInTheEngine PROPERTIES LABELS "convert" TIMEOUT 600
                      SKIP_RETURN_CODE 77)
+# The shape classifier, upsampler and SDF trainers at a few steps: train, resume, export, the
+# classifier and upsampler (forward and sampler) in C++ as in PyTorch, the SDF network against
+# the Point-E oracle fixture ($BLENDEDPC_FIXTURES, default ../shared/fixtures).
+add_test(NAME train.ExtraModelsTrainExportAndRunTheSame
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/extra_export.sh $<TARGET_FILE:bpc-forward>
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.ExtraModelsTrainExportAndRunTheSame PROPERTIES LABELS "convert" TIMEOUT 600
+                     SKIP_RETURN_CODE 77)

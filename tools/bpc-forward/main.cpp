@@ -9,6 +9,10 @@
 //                 an input "guided_only" (any tensor) computes only `out`
 //   pointe-base   x, t, embeddings -> out [B,12,N]   (plain Point-E base40M-textvec)
 //   upsampler     x [B,6,N], t [B], low_res [B,6,M] -> out [B,12,N]
+//   upsampler-sample  low_res [1,6,M] (unscaled), x_T [1,6,N] (standard normals), steps [1] I32
+//                 -> samples [1,6,M+N] unscaled: the engine's upsampler stage (Karras Heun,
+//                 StageConfig::upsampler(), x_T given; s_churn 0 draws no other noise), the
+//                 base points first (src/edit/blended.cpp upsample)
 //   clip-text     tokens [B,ctx] -> encode [B,E]; with prompts (U8, a JSON list of strings) and
 //   (or clip)     merges in the file: prompt_tokens [P,ctx] I32 and prompt_encode [P,E]
 //   clip-vision   pixels [B,3,R,R] -> image_features [B,E]  (also for a "clip" file given pixels)
@@ -24,6 +28,9 @@
 #include <vector>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/diffusion/noise.hpp"
+#include "blendedpc/diffusion/sampler.hpp"
+#include "blendedpc/edit/eps_models.hpp"
 #include "blendedpc/metrics/clip_vision.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
 #include "blendedpc/model/inpaint_e.hpp"
@@ -89,6 +96,23 @@ bpc::model::InpaintE load_pointe_base(const std::string& path, int max_batch) {
   return model::InpaintE(cfg, std::move(iw), f, max_batch);
 }
 
+// Answers the stage's x_T draw with the given values; the eps draws (skipped where
+// gamma = 0, the upsampler's case) are refused if ever requested with values.
+class GivenXT : public bpc::diffusion::NoiseSource {
+ public:
+  explicit GivenXT(std::vector<float> x_t) : x_t_(std::move(x_t)) {}
+  void randn(float* out, size_t n, const bpc::diffusion::NoiseRole& role) override {
+    if (role.name != "x_T" || n != x_t_.size())
+      throw bpc::InputError("x_T", "the sampler asked for " + role.str() + " (" + std::to_string(n) +
+                                       " values); only x_T of " + std::to_string(x_t_.size()) + " is given");
+    std::copy(x_t_.begin(), x_t_.end(), out);
+  }
+  void skip(size_t, const bpc::diffusion::NoiseRole&) override {}
+
+ private:
+  std::vector<float> x_t_;
+};
+
 int run(const std::string& kind, const std::string& model_path, const std::string& in_path,
         const std::string& out_path) {
   using namespace bpc;
@@ -139,6 +163,33 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
     t0 = Clock::now();
     m.forward(x, t, low, y, c.out_channels);
     out.add_f32("out", {int64_t(t.size()), c.out_channels, c.n_points}, y.data());
+  } else if (kind == "upsampler-sample") {
+    weights::Shape ls, xs;
+    auto low = floats(*in, "low_res", &ls);
+    auto xt = floats(*in, "x_T", &xs);
+    const int steps = ints(*in, "steps").at(0);
+    auto m = model::Upsampler::load(model_path);
+    load_s = seconds_since(t0);
+    const auto& c = m.config();
+    if (ls.size() != 3 || ls[0] != 1 || ls[1] != 6 || ls[2] != c.cond_points)
+      throw InputError(in_path, "low_res must be [1, 6, " + std::to_string(c.cond_points) + "]");
+    if (xs.size() != 3 || xs[0] != 1 || xs[1] != 6 || xs[2] != c.n_points)
+      throw InputError(in_path, "x_T must be [1, 6, " + std::to_string(c.n_points) + "]");
+    t0 = Clock::now();
+    edit::UpsamplerEps eps(m, low);
+    diffusion::StageConfig cfg = diffusion::StageConfig::upsampler();
+    cfg.steps = steps;
+    GivenXT noise(xt);
+    auto r = diffusion::sample_stage(eps, noise, cfg);
+    edit::unscale_channels(r.den, c.n_points);
+    const int m_pts = c.cond_points, n_pts = c.n_points;
+    std::vector<float> y(size_t(6) * (m_pts + n_pts));
+    for (int ch = 0; ch < 6; ++ch) {
+      std::copy(low.begin() + size_t(ch) * m_pts, low.begin() + size_t(ch + 1) * m_pts, y.begin() + size_t(ch) * (m_pts + n_pts));
+      std::copy(r.den.begin() + size_t(ch) * n_pts, r.den.begin() + size_t(ch + 1) * n_pts,
+                y.begin() + size_t(ch) * (m_pts + n_pts) + m_pts);
+    }
+    out.add_f32("samples", {1, 6, m_pts + n_pts}, y.data());
   } else if (kind == "clip-text" || kind == "clip" || kind == "clip-vision") {
     auto f = SafeTensorsFile::open(model_path);
     if (f->kind() != kind)
