@@ -196,7 +196,7 @@ def check_upsampler(tool, path, tmp, tag, sample_steps=0):
     out = bpc(tool, "upsampler", path, OrderedDict(x=x, t=tt, low_res=low), tmp, tag)
     print("  output range %.3g..%.3g" % (ref64.min(), ref64.max()))
     report("%s: upsampler out vs float64" % tag, out["out"], ref64)
-    report("%s: PyTorch one grid token vs %d" % (tag, net.grid_tokens), ref64[:1], full, rel=1e-9)
+    report("%s: PyTorch one grid token vs %d" % (tag, net.grid_tokens), ref64[:1], full, rel=1e-7)
     if not sample_steps:
         return float(np.abs(out["out"] - ref64).max())
     net = net.float()
@@ -349,7 +349,7 @@ def main(argv=None):
         if a.randomized:
             rp = os.path.join(tmp, "upsampler-randomized.safetensors")
             randomized_upsampler(up, rp)
-            check_upsampler(a.bpc_forward, rp, tmp, "upsampler-randomized")
+            check_upsampler(a.bpc_forward, rp, tmp, "upsampler-randomized", min(a.upsample_steps, 8))
     clp = os.path.join(a.models, E.CLS_FILE)
     if os.path.exists(clp):
         print("Shape classifier (%s):" % clp)

@@ -939,9 +939,30 @@ def train_cls(a):
             acc_l, acc_a, acc_n, t0 = 0.0, 0.0, 0, now
         if clock.due():
             checkpoint()
+    if a.bn_recalibrate:
+        recalibrate_bn(net, [cls_batch(cfg, i, STREAM_CLS + 50)[0] for i in range(a.bn_recalibrate)])
+        print("BatchNorm statistics recalibrated on %d batches" % a.bn_recalibrate, flush=True)
     checkpoint()
     log.close()
     return 0
+
+
+@torch.no_grad()
+def recalibrate_bn(net, batches):
+    """Every BatchNorm's running mean / variance replaced by the plain average over `batches`
+    (train-mode forwards, no update of the weights). A short run's running statistics still
+    carry the initial (0, 1) at momentum 0.1 (7 % after 25 steps), which in eval mode scales
+    down features whose true variance is small."""
+    bns = [m for m in net.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    saved = [m.momentum for m in bns]
+    for m in bns:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative moving average
+    net.train()
+    for X in batches:
+        net(torch.from_numpy(X))
+    for m, mo in zip(bns, saved):
+        m.momentum = mo
 
 
 def sdf_example(cfg, index, stream=STREAM_SDF):
@@ -1046,6 +1067,8 @@ def main(argv=None):
                     help="inpaint: processes generating batches ahead (0 = in the training process); 1 on a "
                          "2-vCPU machine, more for GPUs")
     ap.add_argument("--category", default="chair", choices=F.CATEGORIES, help="seg: the category")
+    ap.add_argument("--bn-recalibrate", type=int, default=0, metavar="B",
+                    help="cls: at the end, BatchNorm statistics re-estimated on B batches (weights unchanged)")
     d = default_config()
     for k, v in list(upsample_defaults().items()) + list(cls_defaults().items()) + list(sdf_defaults().items()):
         d.setdefault(k, v)

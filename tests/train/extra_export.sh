@@ -15,14 +15,18 @@ bpc_forward=$1
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 T=scripts/train/train.py
 "$py" $T cls --out "$tmp/run" --steps 2 --batch 4 --cls-points 64,128 --log-every 1
-"$py" $T cls --out "$tmp/run" --steps 3 --resume --log-every 1 | grep -q "resuming .* at step 2"
+"$py" $T cls --out "$tmp/run" --steps 3 --resume --log-every 1 --bn-recalibrate 2 >"$tmp/log"
+grep -q "resuming .* at step 2" "$tmp/log"
+grep -q "BatchNorm statistics recalibrated on 2 batches" "$tmp/log"
 up=(--width 32 --layers 2 --heads 2 --cond-points 32 --n-points 64 --batch 2)
 "$py" $T upsample --out "$tmp/run" --steps 2 "${up[@]}" --log-every 1
-"$py" $T upsample --out "$tmp/run" --steps 3 --resume --log-every 1 | grep -q "resuming .* at step 2"
+"$py" $T upsample --out "$tmp/run" --steps 3 --resume --log-every 1 >"$tmp/log"
+grep -q "resuming .* at step 2" "$tmp/log"
 sdf=(--width 32 --encoder-layers 1 --decoder-layers 2 --encoder-heads 2 --decoder-heads 4 --n-ctx 64 --sdf-queries 64
      --batch 2)
 "$py" $T sdf --out "$tmp/run" --steps 2 "${sdf[@]}" --log-every 1
-"$py" $T sdf --out "$tmp/run" --steps 3 --resume --log-every 1 | grep -q "resuming .* at step 2"
+"$py" $T sdf --out "$tmp/run" --steps 3 --resume --log-every 1 >"$tmp/log"
+grep -q "resuming .* at step 2" "$tmp/log"
 "$py" scripts/train/export.py --run "$tmp/run" --out "$tmp/models"
 "$py" - "$tmp/models" <<'PY'
 import json, os, sys
@@ -103,6 +107,7 @@ assert np.allclose(F.shape_sdf(s, np.array([[1.0, 1, 0]]), 0.5), [-F.SHELL_HALF_
 print("primitive signed distances: ok")
 PY
 "$py" scripts/train/evaluate_models.py cls --models "$tmp/models" --shapes 3 --meshes /nonexistent
-"$py" scripts/train/evaluate_models.py upsample --models "$tmp/models" --shapes 1 --steps 3 | grep -q "base points kept in 1 of 1"
+"$py" scripts/train/evaluate_models.py upsample --models "$tmp/models" --shapes 1 --steps 3 >"$tmp/log"
+grep -q "base points kept in 1 of 1" "$tmp/log"
 "$py" scripts/train/evaluate_models.py sdf --models "$tmp/models" --shapes 1 --grid 12
 echo "extra_export: ok"
