@@ -618,7 +618,7 @@ def cmd_pointe_sdf(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them, spec pointe.md §7.4)
+# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them)
 # CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them)
 
 CLIP_MERGES = 49152 - 256 - 2  # merges used by clip/simple_tokenizer.py: lines 1..48894

@@ -1,5 +1,5 @@
 // Plain Point-E text -> point cloud against the recorded upstream run in
-// fixtures/generate (README §10): the base model's CFG calls and the
+// fixtures/generate (docs/fidelity.md): the base model's CFG calls and the
 // upsampler's calls at the stored steps, then both stages end to end with
 // the recorded draws replayed, per step (predictor inputs) and at the output.
 // Prompts, sizes, steps and settings come from the fixture files.

@@ -1,5 +1,5 @@
 // Marching cubes against skimage 0.19.3 as Point-E calls it, on the volumes
-// recorded in fixtures/sdf (README §9): the corgi grid, the mean-centred
+// recorded in fixtures/sdf (docs/fidelity.md): the corgi grid, the mean-centred
 // fallback grid and the mc_stress field (ambiguous cells, interior vertices,
 // exact zeros). Sizes, spacing and offsets come from fixture.json.
 #include "blendedpc/geometry/marching_cubes.hpp"
@@ -34,7 +34,7 @@ std::vector<int64_t> longs(const weights::SafeTensorsFile& f, const std::string&
   return {v.begin(), v.end()};
 }
 
-// marching_cubes_mesh's steps 5-7 on a volume (README §9).
+// marching_cubes_mesh's steps 5-7 on a volume (point_e/util/pc_to_mesh.py).
 Mesh upstream_mesh(const std::vector<float>& volume, int g, double side) {
   MarchingCubesOptions o;
   const double voxel = side / (g - 1);

@@ -1,5 +1,5 @@
 // The mesh PLY writer against upstream's TriMesh.write_ply (fixtures/sdf
-// mesh.ply, README §9 "PLY"): the recorded mesh written byte for byte.
+// mesh.ply): the recorded mesh written byte for byte.
 #include "blendedpc/io/mesh_write.hpp"
 
 #include "blendedpc/core/fileutil.hpp"

@@ -1,4 +1,4 @@
-// Point-E's SDF model against fixtures/sdf (README §9): encoder latents, the
+// Point-E's SDF model against fixtures/sdf (docs/fidelity.md): encoder latents, the
 // SDF at random queries, the debug intermediates and the whole
 // marching_cubes_mesh grid, with every size taken from the files.
 #include "blendedpc/model/sdf.hpp"
@@ -151,7 +151,7 @@ TEST(SdfOracle, MarchingCubesGridMatchesUpstream) {
   }
 }
 
-// marching_cubes_mesh after the network (README §9 steps 4-8) on the recorded
+// marching_cubes_mesh after the network (point_e/util/pc_to_mesh.py marching_cubes_mesh) on the recorded
 // volumes: centring, skimage, the face swap, + min_coord, nearest-point colours.
 TEST(SdfOracle, MeshFromRecordedGridsMatchesUpstream) {
   BPC_REQUIRE_DIR(sdf_dir());
