@@ -10,7 +10,10 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/core/json.hpp"
+#include "blendedpc/io/fps.hpp"
+#include "blendedpc/io/mesh_write.hpp"
 #include "blendedpc/io/npy.hpp"
+#include "blendedpc/model/sdf_mesh.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/io/zip.hpp"
 #include "blendedpc/nn/ops.hpp"
@@ -58,6 +61,40 @@ const char* frame_kind(InputFrame f) {
     case InputFrame::z_up: return "z_up";
   }
   return "?";
+}
+
+// The edited cloud (model frame, [6, total] unscaled) meshed by the SDF model, in the input's frame.
+geometry::Mesh edit_mesh(EditSession& session, const std::vector<float>& chw, int total, const Prepared& prep,
+                         const OutputOptions& opt) {
+  model::SdfModel& sdf = session.sdf_model();
+  const int n_ctx = sdf.config().n_ctx;
+  if (total < n_ctx)
+    throw InputError("--mesh", "the SDF model's context is " + std::to_string(n_ctx) + " points; the edit has " +
+                                   std::to_string(total) + " (an upsampler makes more)");
+  io::PointCloud pc = output_to_point_cloud(chw, total, true);
+  std::vector<int> idx(size_t(total));
+  for (int i = 0; i < total; ++i) idx[size_t(i)] = i;
+  if (total > n_ctx) idx = io::farthest_point_sample(pc.coords, n_ctx, 0);
+  std::vector<float> xyz(size_t(3) * n_ctx), rgb(size_t(3) * n_ctx);
+  for (int i = 0; i < n_ctx; ++i)
+    for (int c = 0; c < 3; ++c) {
+      xyz[size_t(c) * n_ctx + i] = pc.coords(idx[size_t(i)], c);
+      rgb[size_t(i) * 3 + c] = pc.rgb(idx[size_t(i)], c);
+    }
+  model::SdfGridOptions g;
+  g.grid_size = opt.mesh_grid;
+  g.progress = opt.progress;
+  geometry::Mesh m = model::mesh_from_cloud(sdf, xyz, rgb, g);
+  io::Coords v(int(m.vertex_count()), 3);
+  for (int i = 0; i < v.rows(); ++i)
+    for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
+  v = prep.to_source(v);
+  for (int i = 0; i < v.rows(); ++i)
+    for (int c = 0; c < 3; ++c) m.verts[size_t(i) * 3 + c] = v(i, c);
+  // ShapeTalk's axis map P = (-z, x, y) is a reflection: its inverse reverses the winding.
+  if (prep.frame != InputFrame::z_up)
+    for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
+  return m;
 }
 
 }  // namespace
@@ -182,6 +219,13 @@ std::vector<std::string> write_edit_outputs(const fs::path& out, const PreparedS
       w.set_metadata("kind", "base-stage");
       w.write(stage / "base_stage.safetensors");
       files.push_back("base_stage.safetensors");
+    }
+    if (opt.mesh) {
+      files.push_back("output_mesh.ply");
+      files.push_back("output_mesh.obj");
+      const geometry::Mesh m = edit_mesh(session, r.samples, total, prep, opt);
+      io::write_mesh_ply(stage / "output_mesh.ply", m);
+      io::write_mesh_obj(stage / "output_mesh.obj", m);
     }
     if (opt.render) {
       // In the model frame (Point-E's, Z up), which is what the renderer's camera expects.

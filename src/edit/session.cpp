@@ -171,6 +171,7 @@ struct EditSession::Impl {
   std::unique_ptr<metrics::ShapeClassifier> classifier;
   fs::path classifier_path;
   bool classifier_looked = false;
+  std::unique_ptr<model::SdfModel> sdf;
   std::map<std::string, std::string> hashes;  // path -> sha256
   std::map<std::string, std::vector<float>> prompts;
   std::list<std::pair<std::string, std::shared_ptr<const CopyPass>>> copies;  // most recent first
@@ -553,6 +554,17 @@ void EditSession::postprocess(const PreparedShape& shape, EditOutcome& out) {
     for (int c = 0; c < 3; ++c) out.result.samples[size_t(c) * total + i] = pts(i, c);
 }
 
+model::SdfModel& EditSession::sdf_model() {
+  if (!m_->sdf) {
+    fs::path p = m_->opt.models_dir / "sdf.safetensors";
+    if (!fs::exists(p))
+      throw InputError(p.string(), "SDF model not found, needed for --mesh (scripts/get-models.sh converts Point-E's sdf.pt)");
+    m_->sdf = std::make_unique<model::SdfModel>(model::SdfModel::load(p));
+    ++m_->counters.model_loads;
+  }
+  return *m_->sdf;
+}
+
 Json EditSession::model_files(const std::string& category, bool upsampled, bool segmented) {
   Json models;
   auto add = [&](const char* name, const fs::path& p) { models[name] = {{"file", p.string()}, {"sha256", m_->hash(p)}}; };
@@ -561,6 +573,7 @@ Json EditSession::model_files(const std::string& category, bool upsampled, bool 
   if (upsampled) add("upsampler", m_->opt.models_dir / "upsampler.safetensors");
   if (segmented) add("pointnet_seg", segment::segmenter_path(m_->opt.models_dir, category));
   if (m_->classifier) add("pointnet_cls", m_->classifier_path);
+  if (m_->sdf) add("sdf", m_->opt.models_dir / "sdf.safetensors");
   return models;
 }
 

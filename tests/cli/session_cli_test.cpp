@@ -206,3 +206,36 @@ TEST(SessionCli, ModelsWithoutAnUpsamplerEditAtTheBaseResolution) {
   EXPECT_NE(m["upsample_note"].get<std::string>().find("no upsampler.safetensors"), std::string::npos);
   EXPECT_EQ(bpc::io::read_point_cloud(c.dir / "o" / "output.ply").size(), 1024);
 }
+
+TEST(SessionCli, MeshFlagWritesTheEditedShapesMeshInTheInputsFrame) {
+  Chair c;
+  std::string out;
+  ASSERT_EQ(run_command(cmd(c, c.dir / "m", "--prompt 'shorter legs' --part leg --t-r 4 --mesh --mesh-grid 24"), &out), 0)
+      << out;
+  for (const char* f : {"output_mesh.ply", "output_mesh.obj"}) ASSERT_TRUE(fs::exists(c.dir / "m" / f)) << f;
+  // The OBJ's vertices lie in the input's frame: within the edited cloud's bounding box grown by a grid cell.
+  auto pc = bpc::io::read_point_cloud(c.dir / "m" / "output.ply");
+  Eigen::Vector3f lo = pc.coords.colwise().minCoeff(), hi = pc.coords.colwise().maxCoeff();
+  const float cell = (hi - lo).maxCoeff() * 2.f / 23.f;
+  std::ifstream obj(c.dir / "m" / "output_mesh.obj");
+  int verts = 0, faces = 0;
+  for (std::string line; std::getline(obj, line);) {
+    if (line.rfind("v ", 0) == 0) {
+      float x, y, z;
+      std::sscanf(line.c_str() + 2, "%f %f %f", &x, &y, &z);
+      EXPECT_GE(x, lo.x() - 3 * cell);
+      EXPECT_LE(y, hi.y() + 3 * cell);
+      ++verts;
+    } else if (line.rfind("f ", 0) == 0) {
+      ++faces;
+    }
+  }
+  EXPECT_GT(verts, 0);
+  EXPECT_GT(faces, 0);
+  EXPECT_TRUE(meta(c.dir / "m")["models"].contains("sdf"));
+  // Without an SDF model, --mesh fails before any work and names the file.
+  const fs::path nosdf = models_without(c.dir / "nosdf", {"sdf.safetensors"});
+  EXPECT_EQ(run_command(cmd(c, c.dir / "m2", "--prompt legs --part leg --mesh", nosdf), &out), 2);
+  EXPECT_NE(out.find("sdf.safetensors"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(c.dir / "m2"));
+}

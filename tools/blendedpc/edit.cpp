@@ -28,9 +28,10 @@ struct EditCliOptions {
   std::vector<std::string> prompts;
   std::string category, parts, t_r = "20", mode = "blend", models, up = "y", copy_prompt = "COPY";
   std::string profile = "full";
-  int transition_step = -1, obj_samples = 16384, render_size = 740;
+  int transition_step = -1, obj_samples = 16384, render_size = 740, mesh_grid = 128;
   uint64_t seed = 0;
   bool no_upsample = false, upsample = false, postprocess = false, npz = false, render = false, overwrite = false;
+  bool mesh = false;
   edit::EditOptions edit;
   bool precision_given = false, upsample_steps_given = false;
 };
@@ -187,6 +188,7 @@ int run_edit_cli(EditCliOptions& o, const Context& ctx) {
   so.models_dir = models_dir(o.models);
   so.require_upsampler = o.upsample;
   edit::EditSession session(so);
+  if (o.mesh) session.sdf_model();  // a missing SDF model fails before the diffusion
 
   edit::InputReadOptions ro;
   ro.up = o.up;
@@ -245,6 +247,9 @@ int run_edit_cli(EditCliOptions& o, const Context& ctx) {
       wo.render = o.render;
       wo.render_size = o.render_size;
       wo.overwrite = o.overwrite;
+      wo.mesh = o.mesh;
+      wo.mesh_grid = o.mesh_grid;
+      wo.progress = bar.callback();
       auto files = edit::write_edit_outputs(row.out, shape, req, r, session, wo);
       row.status = "ok";
       for (auto& p : r.parts) row.part += (row.part.empty() ? "" : ",") + p;
@@ -342,6 +347,11 @@ void register_edit(CLI::App& app, Context& ctx) {
                 "The official run_inference.py post-process: re-segment the output and snap the points outside the "
                 "part to their nearest input point");
   sub->add_flag("--npz", o->npz, "Also write Point-E-style .npz files");
+  sub->add_flag("--mesh", o->mesh,
+                "Also write output_mesh.ply and output_mesh.obj (Point-E's SDF model, sdf.safetensors, and marching cubes)");
+  sub->add_option("--mesh-grid", o->mesh_grid, "SDF samples per side of the mesh grid (upstream: 128)")
+      ->check(CLI::Range(2, 512))
+      ->capture_default_str();
   sub->add_flag("--render", o->render,
                 "Also write PNG renders: input, copy, masked, output and before_after (input | output)");
   sub->add_option("--render-size", o->render_size, "Width and height of each render in pixels")

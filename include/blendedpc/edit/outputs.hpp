@@ -21,6 +21,11 @@ struct OutputOptions {
   bool render = false;
   int render_size = 740;
   bool overwrite = false;  // replace a folder that holds other files than an earlier edit's
+  // output_mesh.ply + output_mesh.obj: Point-E's SDF model and marching cubes on the
+  // edited cloud (point_e/util/pc_to_mesh.py marching_cubes_mesh), in the input's frame.
+  bool mesh = false;
+  int mesh_grid = 128;
+  ProgressCallback progress;  // the mesh grid's progress
 };
 
 // Checks, before any work, that `out` can be published: absent, empty, or an

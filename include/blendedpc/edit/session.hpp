@@ -26,6 +26,7 @@
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/edit/prepare.hpp"
 #include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/model/sdf.hpp"
 #include <nlohmann/json.hpp>
 
 namespace bpc::edit {
@@ -159,6 +160,9 @@ class EditSession {
   // Upsamples a base-stage result (unscaled [6, N]) as run() would have: same draws.
   std::vector<float> upsample(std::span<const float> base, const EditRequest& req, const ProgressCallback& progress,
                               int64_t* calls);
+
+  // The SDF model (sdf.safetensors) for meshes; InputError naming the file when absent.
+  model::SdfModel& sdf_model();
 
   // Files (and sha256) of the models a request used, for metadata.
   nlohmann::ordered_json model_files(const std::string& category, bool upsampled, bool segmented);
