@@ -2,13 +2,14 @@
 """Convert the released checkpoints a user holds into blendedpc weight files.
 
 Each subcommand reads one upstream file (or folder) and writes one safetensors
-file in the project's convention (../shared/design/architecture.md "Weight
+file in the project's convention (docs/architecture.md "Weight
 files"): tensor names are the upstream PyTorch state_dict keys, and
 __metadata__ = {"format": "blendedpc", "kind": ..., "config": "<json>"}.
 
   bpcdiff CKPT --category C       BlendedPC / BPCDiff Lightning .ckpt -> inpaint-e-<C>.safetensors
   pointe PT                       Point-E upsample_40m.pt -> upsampler.safetensors,
                                   base_40m_textvec.pt -> pointe-base40m-textvec.safetensors
+  pointe-sdf PT                   Point-E sdf.pt (CrossAttentionPointCloudSDFModel) -> sdf.safetensors
   clip PT-or-HF-DIR --tower T     OpenAI CLIP TorchScript .pt or a Hugging Face openai/clip-vit-*
                                   folder -> clip-vit-l14-text.safetensors / clip-vit-b32.safetensors
   pointnet-onnx ONNX --category C ailia's fxia22 PointNet <category>_100.onnx -> pointnet-seg-<C>.safetensors
@@ -344,8 +345,8 @@ def param_count(tensors):
 
 
 # ---------------------------------------------------------------------------------------------
-# Point-E / Inpaint-E name lists (point_e/models/transformer.py; spec pointe.md App. A,
-# blendedpc.md A.2.8)
+# Point-E / Inpaint-E name lists (point_e/models/transformer.py; BlendedPC
+# create_control_layers)
 
 def trunk_head(w):
     return [("time_embed.c_fc.weight", (4 * w, w)), ("time_embed.c_fc.bias", (4 * w,)),
@@ -354,7 +355,7 @@ def trunk_head(w):
 
 
 def plain_block(p, w):
-    # BlendedPC's restructured block registers attn.c_proj before attn.c_qkv (spec A.2.1);
+    # BlendedPC's restructured block registers attn.c_proj before attn.c_qkv (BlendedPC transformer.py);
     # the order only affects the file layout, names are the same as upstream Point-E.
     return [(p + ".attn.c_proj.weight", (w, w)), (p + ".attn.c_proj.bias", (w,)),
             (p + ".attn.c_qkv.weight", (3 * w, w)), (p + ".attn.c_qkv.bias", (3 * w,)),
@@ -417,7 +418,7 @@ def upsampler_expected(w, layers, grid_dim=1024, in_ch=6, out_ch=12):
 
 
 def resolve_heads(args_heads, width, where):
-    # Point-E's head dim is 64 in every config (pointe.md §1), so heads = width / 64
+    # Point-E's head dim is 64 in every config (point_e/models/configs.py), so heads = width / 64
     # unless told; the state dict itself does not record it.
     heads = args_heads if args_heads else width // 64
     if heads <= 0 or width % heads:
@@ -478,7 +479,7 @@ def cmd_bpcdiff(args):
     total_in = param_count(tensors)
     if not keep_plain:
         # The original Point-E blocks stay in the checkpoint but are never executed by the guided
-        # forward (spec blendedpc.md A.2.2); dropping them saves 151 MB.
+        # forward (BlendedPC transformer.py); dropping them saves 151 MB.
         tensors = OrderedDict((k, v) for k, v in tensors.items() if not k.startswith("backbone.resblocks."))
     heads = resolve_heads(args.heads, w, where)
     config = OrderedDict([("width", w), ("layers", layers), ("heads", heads), ("n_points", n_points),
@@ -547,7 +548,78 @@ def cmd_pointe(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them, spec pointe.md §7.4)
+# Point-E SDF model (point_e/models/sdf.py CrossAttentionPointCloudSDFModel, config "sdf";
+# the decoder is point_e/models/perceiver.py SimplePerceiver)
+
+def sdf_encoder_block(p, w):
+    return [(p + ".attn.c_qkv.weight", (3 * w, w)), (p + ".attn.c_qkv.bias", (3 * w,)),
+            (p + ".attn.c_proj.weight", (w, w)), (p + ".attn.c_proj.bias", (w,)),
+            (p + ".ln_1.weight", (w,)), (p + ".ln_1.bias", (w,)),
+            (p + ".mlp.c_fc.weight", (4 * w, w)), (p + ".mlp.c_fc.bias", (4 * w,)),
+            (p + ".mlp.c_proj.weight", (w, 4 * w)), (p + ".mlp.c_proj.bias", (w,)),
+            (p + ".ln_2.weight", (w,)), (p + ".ln_2.bias", (w,))]
+
+
+def sdf_decoder_block(p, w):
+    return [(p + ".attn.c_q.weight", (w, w)), (p + ".attn.c_q.bias", (w,)),
+            (p + ".attn.c_kv.weight", (2 * w, w)), (p + ".attn.c_kv.bias", (2 * w,)),
+            (p + ".attn.c_proj.weight", (w, w)), (p + ".attn.c_proj.bias", (w,)),
+            (p + ".ln_1.weight", (w,)), (p + ".ln_1.bias", (w,)),
+            (p + ".ln_2.weight", (w,)), (p + ".ln_2.bias", (w,)),
+            (p + ".mlp.c_fc.weight", (4 * w, w)), (p + ".mlp.c_fc.bias", (4 * w,)),
+            (p + ".mlp.c_proj.weight", (w, 4 * w)), (p + ".mlp.c_proj.bias", (w,)),
+            (p + ".ln_3.weight", (w,)), (p + ".ln_3.bias", (w,))]
+
+
+def sdf_expected(w, enc_layers, dec_layers):
+    e = [("encoder_input_proj.weight", (w, 3)), ("encoder_input_proj.bias", (w,))]
+    for i in range(enc_layers):
+        e += sdf_encoder_block("encoder.resblocks.%d" % i, w)
+    e += [("decoder_input_proj.weight", (w, 3)), ("decoder_input_proj.bias", (w,))]
+    for i in range(dec_layers):
+        e += sdf_decoder_block("decoder.resblocks.%d" % i, w)
+    e += [("ln_post.weight", (w,)), ("ln_post.bias", (w,)),
+          ("output_proj.weight", (1, w)), ("output_proj.bias", (1,))]
+    return OrderedDict(e)
+
+
+# point_e/models/configs.py MODEL_CONFIGS["sdf"]
+SDF_CONFIG = {"width": 256, "encoder_layers": 8, "encoder_heads": 4, "decoder_layers": 4, "decoder_heads": 4,
+              "n_ctx": 4096}
+
+
+def cmd_pointe_sdf(args):
+    where = args.pt
+    obj = torch_load(args.pt)
+    if not looks_like_state_dict(obj):
+        raise ConvertError("%s: expected a Point-E sdf state dict ({name: tensor}), found a %s"
+                           % (where, type(obj).__name__))
+    sd = to_numpy_state(obj, where)
+    if "encoder_input_proj.weight" not in sd or "decoder.resblocks.0.attn.c_q.weight" not in sd:
+        if "backbone.resblocks.0.attn.c_qkv.weight" in sd:
+            raise ConvertError("%s: a Point-E diffusion model, not the sdf model; use 'convert.py pointe'" % where)
+        raise ConvertError("%s: no encoder_input_proj.weight / decoder.resblocks.0.attn.c_q.weight: "
+                           "not a Point-E CrossAttentionPointCloudSDFModel" % where)
+    w = dim(sd, "encoder_input_proj.weight", 0, where, "Point-E sdf")
+    enc_layers = count_blocks(sd, "encoder.resblocks")
+    dec_layers = count_blocks(sd, "decoder.resblocks")
+    tensors, extras = check_expected(sd, sdf_expected(w, enc_layers, dec_layers), where, "Point-E sdf")
+    # The state dict does not record heads: the upstream config's for its width, else head dim 64.
+    real = w == SDF_CONFIG["width"]
+    enc_heads = resolve_heads(args.encoder_heads or (SDF_CONFIG["encoder_heads"] if real else 0), w, where)
+    dec_heads = resolve_heads(args.decoder_heads or (SDF_CONFIG["decoder_heads"] if real else 0), w, where)
+    config = OrderedDict([("width", w), ("encoder_layers", enc_layers), ("encoder_heads", enc_heads),
+                          ("decoder_layers", dec_layers), ("decoder_heads", dec_heads),
+                          ("n_ctx", args.n_ctx or SDF_CONFIG["n_ctx"]), ("model", "sdf"),
+                          ("source", os.path.basename(where))])
+    if extras:
+        log("extra tensors not converted (%d): %s" % (len(extras), ", ".join(extras[:12])))
+    return "pointe-sdf", config, tensors, "sdf.safetensors"
+
+
+# ---------------------------------------------------------------------------------------------
+# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them)
+# CLIP (openai/CLIP clip/model.py names; HF transformers names mapped to them)
 
 CLIP_MERGES = 49152 - 256 - 2  # merges used by clip/simple_tokenizer.py: lines 1..48894
 
@@ -680,7 +752,7 @@ def clip_arch(vcfg, tcfg):
 
 
 def bytes_to_unicode_table():
-    """CLIP's byte -> unicode map, in the order that defines ids 0..255 (pointe.md §6.4)."""
+    """CLIP's byte -> unicode map, in the order that defines ids 0..255 (clip/simple_tokenizer.py bytes_to_unicode)."""
     bs = list(range(ord("!"), ord("~") + 1)) + list(range(0xA1, 0xAC + 1)) + list(range(0xAE, 0xFF + 1))
     cs = bs[:]
     n = 0
@@ -900,7 +972,7 @@ def cmd_clip(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# PointNet part segmentation from ailia's ONNX export (fxia22 PointNetDenseCls, spec D.1, D.3)
+# PointNet part segmentation from ailia's ONNX export (fxia22 PointNetDenseCls, ailia-models point_segmentation/pointnet_pytorch)
 
 # fxia22 misc/num_seg_classes.txt
 FXIA22_PARTS = {"airplane": 4, "bag": 2, "cap": 2, "car": 4, "chair": 4, "earphone": 3, "guitar": 3, "knife": 2,
@@ -1110,7 +1182,7 @@ def cmd_pointnet_onnx(args):
 
 
 # ---------------------------------------------------------------------------------------------
-# ShapeTalk PointNet classifier (changeit3d PointcloudClassifier, spec C.4; fixtures README §8)
+# ShapeTalk PointNet classifier (changeit3d models/pointcloud_classifier.py PointcloudClassifier)
 
 SHAPETALK_CLASSES = ["airplane", "bag", "bathtub", "bed", "bench", "bookshelf", "bottle", "bowl", "cabinet", "cap",
                      "chair", "clock", "display", "dresser", "faucet", "flowerpot", "guitar", "helmet", "knife",
@@ -1230,6 +1302,14 @@ def main(argv=None):
                    help="what a plain base file is (the two have identical tensors; default base40M-textvec)")
     common(p)
     p.set_defaults(func=cmd_pointe)
+
+    p = sub.add_parser("pointe-sdf", help="Point-E sdf.pt (point cloud -> signed distance)")
+    p.add_argument("pt")
+    p.add_argument("--encoder-heads", type=int, default=0, help="encoder heads (default: the sdf config's 4)")
+    p.add_argument("--decoder-heads", type=int, default=0, help="decoder heads (default: the sdf config's 4)")
+    p.add_argument("--n-ctx", type=int, default=0, help="cloud points the model expects (default 4096)")
+    common(p)
+    p.set_defaults(func=cmd_pointe_sdf)
 
     p = sub.add_parser("clip", help="OpenAI CLIP .pt (TorchScript) or Hugging Face CLIP folder")
     p.add_argument("src")

@@ -24,7 +24,9 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
 PY=/usr/bin/python3
 
-models="${BLENDEDPC_MODELS:-$root/data/models}"
+# a checkout: data/models; installed (<prefix>/share/blendedpc/scripts): ../models
+if [ -d "$root/data" ]; then default_models="$root/data/models"; else default_models="$root/models"; fi
+models="${BLENDEDPC_MODELS:-$default_models}"
 categories="chair table lamp"
 downloads=""
 from_dir=""
@@ -139,6 +141,15 @@ done
 
 if fetch upsample_40m.pt "" "$POINTE/upsample_40m.pt"; then
   step "$models/upsampler.safetensors" convert pointe "$src/upsample_40m.pt" --out "$models/upsampler.safetensors"
+else failed=1; fi
+
+# ---- text-to-point-cloud and meshing (blendedpc generate / mesh; point_e/models/download.py) ----
+if fetch base_40m_textvec.pt "" "$POINTE/base_40m_textvec.pt"; then
+  step "$models/pointe-base40m-textvec.safetensors" \
+    convert pointe "$src/base_40m_textvec.pt" --out "$models/pointe-base40m-textvec.safetensors"
+else failed=1; fi
+if fetch sdf.pt "" "$POINTE/sdf.pt"; then
+  step "$models/sdf.safetensors" convert pointe-sdf "$src/sdf.pt" --out "$models/sdf.safetensors"
 else failed=1; fi
 
 fetch bpe_simple_vocab_16e6.txt.gz "$MERGES_SHA" "$MERGES" || failed=1

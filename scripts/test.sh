@@ -2,7 +2,10 @@
 # The test command: setup, configure, build, run every ctest label.
 # Usage: scripts/test.sh [extra ctest args...]
 # Environment: BUILD_DIR (default build), BLENDEDPC_FIXTURES (default ../shared/fixtures),
-#              JOBS (default nproc).
+#              BLENDEDPC_REALDATA (default ../shared/realdata), JOBS (default nproc),
+#              BLENDEDPC_SKIP_SANITIZE=1 (no ASan+UBSan pass).
+# Tests whose data is absent skip with a message; the summary at the end counts
+# them by reason (no fixtures, no real data, no Chromium, ...).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$here"
@@ -10,26 +13,44 @@ scripts/setup.sh
 
 build="${BUILD_DIR:-build}"
 jobs="${JOBS:-$(nproc)}"
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON >/dev/null
+# ccache, where installed, makes a rebuild of unchanged sources free.
+launcher=()
+if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache); fi
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" >/dev/null
 cmake --build "$build" -j "$jobs"
 
-# The IO and weights suites (untrusted-input parsers) also run under ASan+UBSan.
+# The untrusted-input suites run under ASan+UBSan: the IO and weights suites, the fuzz
+# corpus and regression replay, and the bad-input catalogue through the sanitized CLI
+# (tests/cli/bad_input_test.cpp; it builds blendedpc and make-tiny-weights in that tree).
 if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
   san="${build}-sanitize"
-  cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON \
+  cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" \
     -DBLENDEDPC_SANITIZE_ADDRESS=ON -DBLENDEDPC_SANITIZE_UNDEFINED=ON >/dev/null
   san_targets=()
-  for t in test_weights test_io; do
-    if [ -d "tests/${t#test_}" ]; then san_targets+=("$t"); fi
+  for t in test_weights test_io test_fuzz_replay; do
+    d="${t#test_}"; [ "$t" = test_fuzz_replay ] && d=fuzz
+    if [ -d "tests/$d" ]; then san_targets+=("$t"); fi
   done
+  if [ -f tests/cli/bad_input_test.cpp ]; then san_targets+=(test_cli blendedpc make-tiny-weights); fi
   if [ ${#san_targets[@]} -gt 0 ]; then
     cmake --build "$san" -j "$jobs" --target "${san_targets[@]}"
     for t in "${san_targets[@]}"; do
-      echo "== $t under ASan+UBSan"
-      ASAN_OPTIONS=detect_leaks=0 "$san/tests/$t" --gtest_brief=1 || { echo "sanitizer run of $t failed" >&2; exit 1; }
+      filter=""
+      case "$t" in
+        blendedpc|make-tiny-weights) continue ;;
+        test_cli) filter="--gtest_filter=BadInputCatalogue.*" ;;
+      esac
+      exe="$san/tests/$t"
+      [ "$t" = test_fuzz_replay ] && exe="$san/tests/fuzz/$t"
+      echo "== $t under ASan+UBSan ${filter}"
+      ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+        "$exe" --gtest_brief=1 $filter || { echo "sanitizer run of $t failed" >&2; exit 1; }
     done
   fi
 fi
 
 cd "$build"
-ctest --output-on-failure -j "$jobs" "$@"
+rc=0
+ctest --output-on-failure -j "$jobs" --output-junit ctest-junit.xml "$@" || rc=$?
+if [ -f ctest-junit.xml ]; then /usr/bin/python3 "$here/scripts/test-summary.py" ctest-junit.xml || true; fi
+exit "$rc"

@@ -11,15 +11,47 @@ target_compile_definitions(bpc_testing PRIVATE
   BLENDEDPC_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
 # One test folder per module; each gets test_<module> and test_<module>_oracle.
-foreach(m core weights io nn text model diffusion render segment edit metrics eval)
+foreach(m core weights geometry io nn text model diffusion render segment edit metrics eval)
   if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${m})
     bpc_tests(${m})
   endif()
 endforeach()
 
+# tests/io/compressed_real_test.cpp: LZF streams from liblzf itself (test only;
+# the test skips without it).
+find_package(liblzf CONFIG QUIET)
+if(TARGET test_io AND TARGET liblzf::liblzf)
+  target_link_libraries(test_io PRIVATE liblzf::liblzf)
+  target_compile_definitions(test_io PRIVATE BLENDEDPC_HAVE_LIBLZF)
+endif()
+
+# Install into a temporary prefix; run the installed binary; build a consumer
+# with find_package(blendedpc) and pkg-config (label install).
+if(BLENDEDPC_INSTALL AND TARGET blendedpc AND TARGET make-tiny-weights AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME install.PrefixRunsAndBuildsAConsumer
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                   $<TARGET_FILE:make-tiny-weights> ${CMAKE_COMMAND})
+  set_tests_properties(install.PrefixRunsAndBuildsAConsumer PROPERTIES LABELS "install" TIMEOUT 1800)
+endif()
+
+# BLENDEDPC_KERNEL: an unknown path, or one this CPU lacks, is refused at start-up (exit 2, a clear message).
+if(TARGET blendedpc)
+  add_test(NAME cli.KernelSwitchRejectsAnUnknownPath
+           COMMAND ${CMAKE_COMMAND} -E env BLENDEDPC_KERNEL=sse1 ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:blendedpc>
+                   info x.safetensors)
+  set_tests_properties(cli.KernelSwitchRejectsAnUnknownPath PROPERTIES LABELS "tiny;cli" WILL_FAIL FALSE
+                       PASS_REGULAR_EXPRESSION "blendedpc: error: BLENDEDPC_KERNEL: 'sse1' is not one of auto, portable, avx2, avx512")
+endif()
+
 # CLI tests (label cli / tiny) run the real executable.
 if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
   bpc_tests(cli)
+endif()
+
+# Fuzz targets replayed over their corpus and regression inputs (label fuzz-replay), and
+# short libFuzzer runs (label fuzz).
+if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+  add_subdirectory(fuzz)
 endif()
 
 # Headless-Chromium tests of the viewer page and the web app (label browser).
@@ -49,4 +81,26 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh AND TARGET ble
                    $<TARGET_FILE:blendedpc> $<TARGET_FILE:make-tiny-weights>)
   set_tests_properties(slurm.EvalArrayMergeEqualsUnshardedReport PROPERTIES
                        LABELS "slurm" SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL ON)
+endif()
+
+# Documentation checks (label docs, tests/docs/check_docs.py, Python standard library
+# only): links and image paths of every tracked *.md, README / docs/cli.md against
+# `blendedpc <sub> --help`, no history of the work in documents, comments or file
+# names, no unreferenced image under docs/.
+find_program(BPC_DOCS_PYTHON NAMES python3 HINTS /usr/bin)
+if(BPC_DOCS_PYTHON)
+  foreach(check links cli history images)
+    add_test(NAME docs.${check}
+             COMMAND ${BPC_DOCS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_docs.py
+                     --source ${PROJECT_SOURCE_DIR} --blendedpc $<TARGET_FILE:blendedpc> --check ${check})
+    set_tests_properties(docs.${check} PROPERTIES LABELS "docs" SKIP_RETURN_CODE 77)
+  endforeach()
+endif()
+
+# bench --reference reads its file before any work: a missing or malformed file is bad input (exit 2).
+if(TARGET blendedpc)
+  add_test(NAME cli.BenchReferenceBadFileIsBadInput
+           COMMAND sh -c "printf '[1, 2]' > \"$1/bad-reference.json\"; \"$0\" bench --reference \"$1/no-such-reference.json\" 2>\"$1/e1\"; a=$?; \"$0\" bench --reference \"$1/bad-reference.json\" 2>\"$1/e2\"; b=$?; cat \"$1/e1\" \"$1/e2\"; test $a -eq 2 && test $b -eq 2 && grep -q 'no-such-reference.json: cannot open' \"$1/e1\" && grep -q 'bad-reference.json: expected a JSON object' \"$1/e2\""
+                   $<TARGET_FILE:blendedpc> ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(cli.BenchReferenceBadFileIsBadInput PROPERTIES LABELS "cli;docs")
 endif()

@@ -1,24 +1,24 @@
-"""PyTorch networks, diffusion objective and sampler of the demo model (issue 9).
+"""PyTorch networks, diffusion objective and sampler of the demo model.
 
-The project's own code, written from the specs; only names, shapes and formulas
+The project's own code; only names, shapes and formulas
 follow upstream so that the exported state_dicts load in the C++ engine:
 
-  InpaintE       Point-E base40M-textvec trunk (pointe.md §2) with BlendedPC's
-                 cross-entity control blocks (blendedpc.md A.2): per-head fused
+  InpaintE       Point-E base40M-textvec trunk (point_e/models/transformer.py) with BlendedPC's
+                 cross-entity control blocks (BlendedPC transformer.py): per-head fused
                  [q|k|v] attention, token-mixing zero_conv, one prepared
                  guidance tensor shared by every block.
-  ClipText       CLIP's text tower (pointe.md §6.2): causal pre-LN blocks with a
+  ClipText       CLIP's text tower (clip/model.py): causal pre-LN blocks with a
                  [q|k|v]-split in_proj, QuickGELU, ln_final, EOT pooling,
                  x @ text_projection (no transpose).
-  PointNetSeg    fxia22 PointNetDenseCls(k, feature_transform=False) (blendedpc.md D.1).
-  Diffusion      cosine schedule, 1024 steps (pointe.md §5.1); the training loss
+  PointNetSeg    fxia22 PointNetDenseCls(k, feature_transform=False) (pointnet/model.py).
+  Diffusion      cosine schedule, 1024 steps (gaussian_diffusion.py); the training loss
                  of Point-E's GaussianDiffusion with mean_type epsilon,
-                 model_var_type learned_range, loss_type mse (blendedpc.md A.8):
+                 model_var_type learned_range, loss_type mse (BlendedPC finetune.py):
                  eps-MSE + the variational bound term with the mean frozen
                  (Nichol & Dhariwal 2021, "Improved DDPM", eq. 16 and §3.1).
   karras_sample  the Karras-Heun sampler with churn and classifier-free guidance
-                 in x0 space (pointe.md §3.3, §5.4-5.6), and BlendedPC's blended
-                 edit (blendedpc.md A.7), for the evaluation.
+                 in x0 space (point_e k_diffusion.py), and BlendedPC's blended
+                 edit (BlendedPC k_diffusion.py), for the evaluation.
 """
 import math
 
@@ -29,7 +29,7 @@ import torch.nn.functional as F
 
 
 # ---------------------------------------------------------------------------------------------
-# Point-E / Inpaint-E (pointe.md §2, blendedpc.md A.2)
+# Point-E / Inpaint-E (point_e/models/transformer.py, BlendedPC control blocks)
 
 class Mlp(nn.Module):
     """c_fc (w -> 4w), activation, c_proj (4w -> w)."""
@@ -47,7 +47,7 @@ class Mlp(nn.Module):
 
 
 def fused_attention(qkv, heads):
-    """Point-E QKVMultiheadAttention: per head the 3*dh channels are [q | k | v] (pointe.md §2.2);
+    """Point-E QKVMultiheadAttention: per head the 3*dh channels are [q | k | v];
     q and k each scaled by dh^-1/4; softmax in float32; no mask."""
     b, t, c = qkv.shape
     dh = c // heads // 3
@@ -60,8 +60,8 @@ def fused_attention(qkv, heads):
 
 
 class CrossEntityAttention(nn.Module):
-    """MultiheadCrossEntityAttention (blendedpc.md A.2.4): registration order c_proj, c_kv, c_q1,
-    c_q2, zero_conv (A.2.8)."""
+    """MultiheadCrossEntityAttention (BlendedPC transformer.py): registration order c_proj, c_kv,
+    c_q1, c_q2, zero_conv."""
 
     def __init__(self, w, tokens):
         super().__init__()
@@ -79,7 +79,7 @@ def tie_zero_conv(weight, bias):
     the text and time columns constant, the text and time rows' point entries constant, the point
     biases constant (the mean over each set: the orthogonal projection, the average over all
     permutations of the points). The text and time tokens' own entries stay free.
-    Why: the conv mixes token *positions* (A.2.4), and a point's position is its index in the FPS
+    Why: the conv mixes token *positions*, and a point's position is its index in the FPS
     order, which says nothing about where it lies on the shape. Trained freely, the point block's
     entries that differ between indices are noise: in the 40,481-step demo model they were 0.06-0.26
     (row norm) beside a diagonal of 1.2, with a flat singular spectrum, and they enter the
@@ -106,7 +106,7 @@ def tie_zero_convs(net_or_state):
 
 
 class CtrlBlock(nn.Module):
-    """ResidualCrossEntityAttentionBlock (A.2.3):
+    """ResidualCrossEntityAttentionBlock (BlendedPC transformer.py):
     x += c_proj(attn([c_q1(ln_1 x) + ZC(c_q2(ln1_guidance g)) | c_kv(ln_1 x)])); x += mlp(ln_2 x)."""
 
     def __init__(self, w, heads, tokens):
@@ -130,12 +130,12 @@ class Backbone(nn.Module):
     def __init__(self, w, layers, heads, tokens):
         super().__init__()
         # Only the control blocks: the engine treats backbone.resblocks.* as optional
-        # (never executed by Inpaint-E, spec A.2.2), and a from-scratch model has none.
+        # (never executed by Inpaint-E), and a from-scratch model has none.
         self.ctrl_resblocks = nn.ModuleList([CtrlBlock(w, heads, tokens) for _ in range(layers)])
 
 
 def timestep_embedding(t, dim):
-    """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half) (pointe.md §2.4)."""
+    """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half) (point_e/models/util.py timestep_embedding)."""
     half = dim // 2
     freqs = torch.exp(-math.log(10000) * torch.arange(half, dtype=torch.float32, device=t.device) / half)
     a = t[:, None].float() * freqs[None]
@@ -162,9 +162,9 @@ class InpaintE(nn.Module):
 
     def _init(self, init_scale, zero_conv_init):
         # Point-E init_linear: N(0, init_scale * sqrt(1/width)), zero bias; output_proj zero
-        # (pointe.md §1 notes). zero_conv: upstream starts it at 0 because it fine-tunes a
-        # pretrained Point-E (A.2.4); from scratch the identity (guidance token i -> token i)
-        # gives the index correspondence the blending relies on (A.7.2) from the first step.
+        # (point_e/models/configs.py). zero_conv: upstream starts it at 0 because it fine-tunes a
+        # pretrained Point-E; from scratch the identity (guidance token i -> token i)
+        # gives the index correspondence the blending relies on from the first step.
         std = init_scale * math.sqrt(1.0 / self.w)
         for m in self.modules():
             if isinstance(m, nn.Linear):
@@ -181,14 +181,14 @@ class InpaintE(nn.Module):
                     zc.weight[:, :, 0].copy_(torch.eye(zc.weight.shape[0]))
 
     def tokens(self, v, ce, te):
-        # [clip token, time token, input_proj(points)] then ln_pre (pointe.md §2.5-2.6; A.2.5)
+        # [clip token, time token, input_proj(points)] then ln_pre (_forward_with_cond)
         return self.ln_pre(torch.cat([ce[:, None], te[:, None], self.input_proj(v.transpose(1, 2))], dim=1))
 
     def forward(self, x, t, emb, guidance):
         te = self.time_embed(timestep_embedding(t, self.w).to(self.input_proj.weight.dtype))
-        ce = self.clip_embed(emb * math.sqrt(emb.shape[-1]))  # "unit variance" scaling (§2.6)
+        ce = self.clip_embed(emb * math.sqrt(emb.shape[-1]))  # "unit variance" scaling (CLIPImagePointDiffusionTransformer)
         h = self.tokens(x, ce, te)
-        g = self.tokens(guidance, ce, te)  # same input_proj / tokens / ln_pre; never updated (A.2.5)
+        g = self.tokens(guidance, ce, te)  # same input_proj / tokens / ln_pre; never updated (_forward_with_cond)
         for b in self.backbone.ctrl_resblocks:
             h = b(h, g)
         h = self.ln_post(h)[:, 2:]
@@ -196,7 +196,241 @@ class InpaintE(nn.Module):
 
 
 # ---------------------------------------------------------------------------------------------
-# CLIP text tower (pointe.md §6.2)
+# Point-E upsampler (point_e/models/transformer.py CLIPImageGridUpsamplePointDiffusionTransformer)
+
+def plain_attention(qkv, heads, key_bias=None):
+    """fused_attention with an additive per-key logit bias [T] (None = plain)."""
+    if key_bias is None:
+        return fused_attention(qkv, heads)
+    b, t, c = qkv.shape
+    dh = c // heads // 3
+    x = qkv.view(b, t, heads, 3 * dh).permute(0, 2, 1, 3)
+    q, k, v = x[..., :dh], x[..., dh:2 * dh], x[..., 2 * dh:]
+    s = 1.0 / math.sqrt(math.sqrt(dh))
+    w = torch.matmul(q * s, (k * s).transpose(-1, -2)) + key_bias.to(qkv.dtype)
+    w = (w.float() if w.dtype in (torch.float16, torch.bfloat16) else w).softmax(dim=-1).to(qkv.dtype)
+    return torch.matmul(w, v).permute(0, 2, 1, 3).reshape(b, t, heads * dh)
+
+
+class PlainAttention(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.c_qkv = nn.Linear(w, 3 * w)
+        self.c_proj = nn.Linear(w, w)
+
+
+class PlainBlock(nn.Module):
+    """ResidualAttentionBlock (point_e/models/transformer.py): x += c_proj(attn(c_qkv(ln_1 x))); x += mlp(ln_2 x)."""
+
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.attn = PlainAttention(w)
+        self.ln_1 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_2 = nn.LayerNorm(w)
+
+    def forward(self, x, key_bias=None):
+        x = x + self.attn.c_proj(plain_attention(self.attn.c_qkv(self.ln_1(x)), self.heads, key_bias))
+        return x + self.mlp(self.ln_2(x))
+
+
+class _PlainBackbone(nn.Module):
+    def __init__(self, w, layers, heads):
+        super().__init__()
+        self.resblocks = nn.ModuleList([PlainBlock(w, heads) for _ in range(layers)])
+
+
+UPSAMPLE_CHANNEL_SCALES = [2.0, 2.0, 2.0, 0.007843137255, 0.007843137255, 0.007843137255]  # configs.py "upsample"
+UPSAMPLE_CHANNEL_BIASES = [0.0, 0.0, 0.0, -1.0, -1.0, -1.0]
+
+
+class Upsampler(nn.Module):
+    """x [B,6,N] (scaled noisy new points), t [B] int, low_res [B,6,M] (UNSCALED base cloud) ->
+    [B,12,N]. Sequence [time, grid (grid_tokens), low_res (M), x (N)] (point_e/models/transformer.py CLIPImageGridUpsamplePointDiffusionTransformer); the
+    image grid is all zeros (BlendedPC never passes an image), so its grid_tokens identical tokens
+    are carried as ONE token whose key counts grid_tokens times (logit + log grid_tokens): exact,
+    as the engine does (src/model/upsampler.cpp). full_grid=True builds all of them (a check)."""
+
+    def __init__(self, width=128, layers=4, heads=4, n_points=768, cond_points=256, grid_tokens=256, grid_dim=1024,
+                 init_scale=0.25):
+        super().__init__()
+        self.cfg = dict(width=width, layers=layers, heads=heads, n_points=n_points, cond_points=cond_points,
+                        grid_tokens=grid_tokens)
+        self.w, self.heads, self.n_points, self.cond_points = width, heads, n_points, cond_points
+        self.grid_tokens, self.grid_dim = grid_tokens, grid_dim
+        # buffers first: upstream's state_dict order (point_e/models/configs.py "upsample")
+        self.register_buffer("channel_scales", torch.tensor(UPSAMPLE_CHANNEL_SCALES, dtype=torch.float32))
+        self.register_buffer("channel_biases", torch.tensor(UPSAMPLE_CHANNEL_BIASES, dtype=torch.float32))
+        self.time_embed = Mlp(width)
+        self.ln_pre = nn.LayerNorm(width)
+        self.backbone = _PlainBackbone(width, layers, heads)
+        self.ln_post = nn.LayerNorm(width)
+        self.input_proj = nn.Linear(6, width)
+        self.output_proj = nn.Linear(width, 12)
+        self.cond_point_proj = nn.Linear(6, width)
+        self.clip_embed = nn.Sequential(nn.LayerNorm(grid_dim), nn.Linear(grid_dim, width))
+        std = init_scale * math.sqrt(1.0 / width)  # init_linear (point_e/models/util.py init_linear)
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.normal_(m.weight, std=std)
+                nn.init.zeros_(m.bias)
+        nn.init.zeros_(self.output_proj.weight)
+        nn.init.zeros_(self.output_proj.bias)
+
+    def forward(self, x, t, low_res, full_grid=False):
+        b = x.shape[0]
+        dt = self.input_proj.weight.dtype
+        te = self.time_embed(timestep_embedding(t, self.w).to(dt))
+        low = low_res * self.channel_scales[None, :, None].to(dt) + self.channel_biases[None, :, None].to(dt)
+        lt = self.cond_point_proj(low.transpose(1, 2))
+        g = self.clip_embed(torch.zeros(1, 1, self.grid_dim, dtype=dt, device=x.device))
+        ng = self.grid_tokens if full_grid else 1
+        h = torch.cat([te[:, None], g.expand(b, ng, -1), lt, self.input_proj(x.transpose(1, 2))], dim=1)
+        h = self.ln_pre(h)
+        kb = None
+        if not full_grid:
+            kb = torch.zeros(h.shape[1], dtype=torch.float32, device=x.device)
+            kb[1] = math.log(self.grid_tokens)
+        for blk in self.backbone.resblocks:
+            h = blk(h, kb)
+        h = self.ln_post(h)[:, -self.n_points:]
+        return self.output_proj(h).transpose(1, 2)
+
+
+class UpsamplerAsDenoiser(nn.Module):
+    """The InpaintE call signature karras_sample uses: model(x, t, emb, guidance) with the
+    guidance slot carrying the upsampler's low_res (emb ignored; guidance scale 0)."""
+
+    def __init__(self, up):
+        super().__init__()
+        self.up = up
+
+    def forward(self, x, t, emb, low_res):
+        return self.up(x, t, low_res)
+
+
+UPSAMPLE_SIGMA_MAX, UPSAMPLE_S_CHURN = 160.0, 0.0  # point_e/diffusion/sampler.py PointCloudSampler: the upsampler's sampler
+
+
+@torch.no_grad()
+def upsample_sample(up, diff, low_res, steps=64, generator=None, x_T=None, eps=None):
+    """The engine's upsampler stage (src/edit/blended.cpp upsample): Karras Heun, sigma_max 160,
+    s_churn 0, no guidance, linear schedule. low_res [B,6,M] raw -> [B,6,M+N] raw (the base points
+    first, exactly as given)."""
+    b = low_res.shape[0]
+    shape = (b, 6, up.n_points)
+    if x_T is None:
+        x_T = torch.randn(shape, generator=generator) * UPSAMPLE_SIGMA_MAX
+    if eps is None:
+        eps = [torch.randn(shape, generator=generator) for _ in range(steps)]
+    emb = torch.zeros(b, 1)
+    D, _ = karras_sample(UpsamplerAsDenoiser(up), diff, emb, low_res, steps=steps, sigma_max=UPSAMPLE_SIGMA_MAX,
+                         s_churn=UPSAMPLE_S_CHURN, guidance_scale=0.0, x_T=x_T, eps=eps)
+    return torch.cat([low_res, unscale_channels(D)], dim=2)
+
+
+# ---------------------------------------------------------------------------------------------
+# Point-E SDF model (point_e/models/sdf.py CrossAttentionPointCloudSDFModel): an encoder of plain blocks over the raw Point-E-frame cloud, a decoder of
+# query -> latents cross-attention blocks, ln_post, output_proj -> one value per query.
+
+SDF_KIND = "pointe-sdf"
+
+
+class SdfCrossAttention(nn.Module):
+    def __init__(self, w):
+        super().__init__()
+        self.c_q = nn.Linear(w, w)
+        self.c_kv = nn.Linear(w, 2 * w)
+        self.c_proj = nn.Linear(w, w)
+
+
+class SdfDecoderBlock(nn.Module):
+    """q += c_proj(xattn(c_q(ln_1 q), c_kv(ln_2 latents))); q += mlp(ln_3 q). Heads: Q [.., H, dh],
+    KV [.., H, 2dh] (per head key then value), both scaled by dh^-1/4."""
+
+    def __init__(self, w, heads):
+        super().__init__()
+        self.heads = heads
+        self.attn = SdfCrossAttention(w)
+        self.ln_1 = nn.LayerNorm(w)
+        self.ln_2 = nn.LayerNorm(w)
+        self.mlp = Mlp(w)
+        self.ln_3 = nn.LayerNorm(w)
+
+    def forward(self, q, latents):
+        b, m, w = q.shape
+        n, h = latents.shape[1], self.heads
+        dh = w // h
+        qq = self.attn.c_q(self.ln_1(q)).view(b, m, h, dh).permute(0, 2, 1, 3)
+        kv = self.attn.c_kv(self.ln_2(latents)).view(b, n, h, 2 * dh).permute(0, 2, 1, 3)
+        k, v = kv[..., :dh], kv[..., dh:]
+        s = 1.0 / math.sqrt(math.sqrt(dh))
+        a = torch.matmul(qq * s, (k * s).transpose(-1, -2)).softmax(dim=-1)
+        o = torch.matmul(a, v).permute(0, 2, 1, 3).reshape(b, m, w)
+        q = q + self.attn.c_proj(o)
+        return q + self.mlp(self.ln_3(q))
+
+
+class _SdfDecoder(nn.Module):
+    def __init__(self, w, layers, heads):
+        super().__init__()
+        self.resblocks = nn.ModuleList([SdfDecoderBlock(w, heads) for _ in range(layers)])
+
+
+class PointCloudSDF(nn.Module):
+    """forward(x [B,3,M] queries, pc [B,3,N] raw Point-E-frame cloud) -> sdf [B,M]."""
+
+    def __init__(self, width=64, encoder_layers=2, encoder_heads=4, decoder_layers=2, decoder_heads=4,
+                 init_scale=0.25):
+        super().__init__()
+        self.cfg = dict(width=width, encoder_layers=encoder_layers, encoder_heads=encoder_heads,
+                        decoder_layers=decoder_layers, decoder_heads=decoder_heads, init_scale=init_scale)
+        self.encoder_input_proj = nn.Linear(3, width)
+        self.encoder = _PlainBackbone(width, encoder_layers, encoder_heads)
+        self.decoder_input_proj = nn.Linear(3, width)
+        self.decoder = _SdfDecoder(width, decoder_layers, decoder_heads)
+        self.ln_post = nn.LayerNorm(width)
+        self.output_proj = nn.Linear(width, 1)
+        std = init_scale * math.sqrt(1.0 / width)  # init_linear
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.normal_(m.weight, std=std)
+                nn.init.zeros_(m.bias)
+
+    def encode(self, pc):
+        h = self.encoder_input_proj(pc.transpose(1, 2))
+        for blk in self.encoder.resblocks:
+            h = blk(h)
+        return h  # no final LayerNorm on the encoder side
+
+    def predict(self, x, latents):
+        q = self.decoder_input_proj(x.transpose(1, 2))
+        for blk in self.decoder.resblocks:
+            q = blk(q, latents)
+        return self.output_proj(self.ln_post(q))[..., 0]
+
+    def forward(self, x, pc):
+        return self.predict(x, self.encode(pc))
+
+
+def sdf_from_config(c):
+    return PointCloudSDF(c["width"], c["encoder_layers"], c["encoder_heads"], c["decoder_layers"], c["decoder_heads"],
+                         c.get("init_scale", 0.25))
+
+
+def sdf_file_config(c, step, seconds):
+    """The metadata config of an exported SDF model: the keys of the fixture's config
+    (shared/fixtures/sdf/fixture.json) plus the training record."""
+    return dict(decoder_heads=c["decoder_heads"], decoder_layers=c["decoder_layers"], encoder_heads=c["encoder_heads"],
+                encoder_layers=c["encoder_layers"], init_scale=c.get("init_scale", 0.25), n_ctx=c["n_ctx"],
+                name="CrossAttentionPointCloudSDFModel", width=c["width"], sign="negative inside",
+                trained_steps=step, trained_minutes=round(seconds / 60, 1), source="scripts/train (procedural furniture)",
+                train_config=c)
+
+
+# ---------------------------------------------------------------------------------------------
+# CLIP text tower (clip/model.py CLIP.encode_text)
 
 class TextAttention(nn.Module):
     """nn.MultiheadAttention's parameters: in_proj [3w, w] = [W_q; W_k; W_v], out_proj."""
@@ -258,7 +492,7 @@ class ClipText(nn.Module):
             nn.init.normal_(blk.mlp.c_proj.weight, std=width ** -0.5 * (2 * layers) ** -0.5)
 
     def forward(self, tokens):
-        eot = tokens.argmax(dim=-1)  # EOT is the largest id (§6.2 step 6)
+        eot = tokens.argmax(dim=-1)  # EOT is the largest id (CLIP.encode_text)
         t = int(eot.max().item()) + 1  # causal: positions after the last EOT never matter (exact)
         x = self.token_embedding(tokens[:, :t]) + self.positional_embedding[:t]
         mask = torch.full((t, t), float("-inf"), device=tokens.device).triu(1)
@@ -269,13 +503,13 @@ class ClipText(nn.Module):
 
 
 def text_vectors(clip, tokens):
-    """Point-E's conditioning vector: encode_text / ||encode_text|| (pointe.md §6.3)."""
+    """Point-E's conditioning vector: encode_text / ||encode_text|| (pretrained_clip.py ImageCLIP.embed_text)."""
     e = clip(tokens)
     return e / e.norm(dim=-1, keepdim=True)
 
 
 # ---------------------------------------------------------------------------------------------
-# PointNet part segmentation (blendedpc.md D.1)
+# PointNet part segmentation (fxia22 pointnet/model.py)
 
 class STN3d(nn.Module):
     def __init__(self):
@@ -336,13 +570,50 @@ class PointNetSeg(nn.Module):
 
 
 def segmenter_input(shapetalk_points):
-    """segment::center_unit_sphere_mean: centre by the mean, divide by the max norm (spec A.5)."""
+    """segment::center_unit_sphere_mean: centre by the mean, divide by the max norm (BlendedPC segment_pointcloud)."""
     p = shapetalk_points - shapetalk_points.mean(axis=-2, keepdims=True)
     return p / np.linalg.norm(p, axis=-1).max(axis=-1)[..., None, None]
 
 
 # ---------------------------------------------------------------------------------------------
-# Diffusion (pointe.md §5)
+# PointNet shape classifier (changeit3d PointcloudClassifier, describe_pc_clf defaults; the engine's
+# src/metrics/shape_classifier.cpp)
+
+CLS_CONV_DIMS = [3, 64, 64, 128, 128, 1024]
+
+
+class PointNetCls(nn.Module):
+    """points [B, 3, N] (center_in_unit_sphere) -> logits [B, C]. Names: encoder.pre_pooling_feature
+    {0,3,6,9,12} Conv1d(k=1) / {1,4,...} BN / ReLU (the last layer too); max over points;
+    decoder 0 Linear(1024, 512, no bias), 1 BN, 2 ReLU, 3 Linear(512, 256, no bias), 4 BN, 5 ReLU,
+    6 Dropout, 7 Linear(256, C)."""
+
+    def __init__(self, n_classes, dropout=0.2):
+        super().__init__()
+        layers = []
+        for i in range(5):
+            layers += [nn.Conv1d(CLS_CONV_DIMS[i], CLS_CONV_DIMS[i + 1], 1), nn.BatchNorm1d(CLS_CONV_DIMS[i + 1]),
+                       nn.ReLU()]
+        self.encoder = nn.Module()
+        self.encoder.pre_pooling_feature = nn.Sequential(*layers)
+        self.decoder = nn.Sequential(nn.Linear(1024, 512, bias=False), nn.BatchNorm1d(512), nn.ReLU(),
+                                     nn.Linear(512, 256, bias=False), nn.BatchNorm1d(256), nn.ReLU(),
+                                     nn.Dropout(dropout), nn.Linear(256, n_classes))
+
+    def forward(self, x):
+        return self.decoder(self.encoder.pre_pooling_feature(x).max(dim=2)[0])
+
+
+def center_in_unit_sphere(pc):
+    """changeit3d in_out/pointcloud.py center_in_unit_sphere on [..., N, 3] (numpy): per axis minus
+    (max + min) / 2, then divided by the largest norm (the classifier's input transform)."""
+    pc = np.asarray(pc, np.float32)
+    pc = pc - ((pc.max(axis=-2, keepdims=True) + pc.min(axis=-2, keepdims=True)) / 2.0)
+    return pc / np.linalg.norm(pc, axis=-1).max(axis=-1)[..., None, None]
+
+
+# ---------------------------------------------------------------------------------------------
+# Diffusion (point_e/diffusion/gaussian_diffusion.py, k_diffusion.py)
 
 def cosine_betas(T=1024):
     def abar(tau):
@@ -371,12 +642,19 @@ def _discretized_gaussian_log_likelihood(x, means, log_scales, half_bin=1.0 / 25
     return torch.where(x < -0.999, log_cdf_plus, torch.where(x > 0.999, log_one_minus_cdf_min, log_delta))
 
 
-class Diffusion:
-    """Gaussian diffusion, cosine schedule, epsilon prediction, learned-range variance."""
+def linear_betas(T=1024):
+    """Point-E's "linear" schedule (the upsampler's, point_e/diffusion/gaussian_diffusion.py get_named_beta_schedule): linspace(1e-4 k, 0.02 k, T), k = 1000/T."""
+    k = 1000.0 / T
+    return np.linspace(1e-4 * k, 0.02 * k, T, dtype=np.float64)
 
-    def __init__(self, T=1024):
+
+class Diffusion:
+    """Gaussian diffusion, cosine (base) or linear (upsampler) schedule, epsilon prediction,
+    learned-range variance."""
+
+    def __init__(self, T=1024, schedule="cosine"):
         self.T = T
-        b = cosine_betas(T)
+        b = cosine_betas(T) if schedule == "cosine" else linear_betas(T)
         ac = np.cumprod(1.0 - b)
         ac_prev = np.append(1.0, ac[:-1])
         post_var = b * (1.0 - ac_prev) / (1.0 - ac)
@@ -384,14 +662,14 @@ class Diffusion:
         tab = dict(
             sqrt_ac=np.sqrt(ac), sqrt_1m_ac=np.sqrt(1.0 - ac),
             sqrt_recip_ac=np.sqrt(1.0 / ac), sqrt_recipm1_ac=np.sqrt(1.0 / ac - 1),
-            post_logvar_clipped=np.log(np.append(post_var[1], post_var[1:])),  # entry 0 <- entry 1 (§5.3)
+            post_logvar_clipped=np.log(np.append(post_var[1], post_var[1:])),  # entry 0 <- entry 1 (GaussianDiffusion)
             log_betas=np.log(b),
             coef1=b * np.sqrt(ac_prev) / (1.0 - ac), coef2=(1.0 - ac_prev) * np.sqrt(1.0 - b) / (1.0 - ac),
         )
         self.tab = {k: torch.tensor(v, dtype=torch.float64) for k, v in tab.items()}
 
     def _g(self, name, t, like):
-        # Table values in float64, cast to float32 when gathered (§5.2).
+        # Table values in float64, cast to float32 when gathered (GaussianDiffusion).
         return self.tab[name].to(t.device)[t].to(like.dtype).view(-1, *([1] * (like.dim() - 1)))
 
     def q_sample(self, x0, t, noise):
@@ -415,7 +693,7 @@ class Diffusion:
         vb = torch.where(t == 0, nll, kl)
         return mse, vb
 
-    # --- Karras view (pointe.md §5.5) ---
+    # --- Karras view (k_diffusion.py GaussianToKarrasDenoiser) ---
     def sigma_to_t(self, sigma):
         ac = self.np["ac"]
         a = 1.0 / (sigma * sigma + 1.0)
@@ -435,7 +713,7 @@ class Diffusion:
 
 
 # ---------------------------------------------------------------------------------------------
-# Channels (pointe.md §4.2): the diffusion runs on coords x2 and RGB x(2/255) - 1.
+# Channels (point_e/diffusion/sampler.py PointCloudSampler): the diffusion runs on coords x2 and RGB x(2/255) - 1.
 
 def scale_channels(raw):
     """raw [B, 6, N] (xyz, RGB 0..255) -> model space."""
@@ -453,7 +731,7 @@ def unscale_channels(x):
 
 
 def masked_guidance(full_guidance, mask):
-    """Edit-pass guidance (spec A.4): part points -> (0, 0, 0, 255, 255, 255); kept unchanged.
+    """Edit-pass guidance (BlendedPC run_inference.py): part points -> (0, 0, 0, 255, 255, 255); kept unchanged.
     full_guidance [B, 6, N] raw, mask [B, N] bool (True = part to edit)."""
     g = full_guidance.clone()
     m = mask[:, None, :].expand_as(g)
@@ -461,8 +739,8 @@ def masked_guidance(full_guidance, mask):
     return torch.where(m, fill, g)
 
 
-GUIDANCE_SCALE = 3.0  # blendedpc.md A.6: stage-1 CFG scale, on x0
-STEPS, SIGMA_MIN, SIGMA_MAX, S_CHURN = 64, 1e-3, 120.0, 3.0  # pointe.md 5.6: the base model's sampler
+GUIDANCE_SCALE = 3.0  # BlendedPC sampler: stage-1 CFG scale, on x0
+STEPS, SIGMA_MIN, SIGMA_MAX, S_CHURN = 64, 1e-3, 120.0, 3.0  # point_e sampler.py: the base model's sampler
 
 
 def karras_sigmas(steps, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=7.0):
@@ -473,18 +751,18 @@ def karras_sigmas(steps, sigma_min=SIGMA_MIN, sigma_max=SIGMA_MAX, rho=7.0):
 
 
 def churn_gamma(steps, s_churn=S_CHURN):
-    """The churn factor of every step (pointe.md 5.6): sigma-hat = sigma (1 + gamma)."""
+    """The churn factor of every step (k_diffusion.py sample_heun): sigma-hat = sigma (1 + gamma)."""
     return min(s_churn / steps, math.sqrt(2) - 1)
 
 
 def cfg_x0(c, u, scale):
-    """Classifier-free guidance on x0 (blendedpc.md A.6): u + scale (c - u)."""
+    """Classifier-free guidance on x0 (BlendedPC sampler.py): u + scale (c - u)."""
     return u + scale * (c - u)
 
 
 @torch.no_grad()
 def denoise(model, diff, x, sigma, emb, guidance, scale):
-    """GaussianToKarrasDenoiser + CFG in x0 space (pointe.md §3.3, §5.5). x [B,6,N] Karras state."""
+    """GaussianToKarrasDenoiser + CFG in x0 space (k_diffusion.py). x [B,6,N] Karras state."""
     t = diff.sigma_to_t(sigma)
     c_in = 1.0 / math.sqrt(sigma * sigma + 1.0)
     xv = x * np.float32(c_in)
@@ -502,11 +780,11 @@ def denoise(model, diff, x, sigma, emb, guidance, scale):
 @torch.no_grad()
 def karras_sample(model, diff, emb, guidance, steps=STEPS, sigma_max=SIGMA_MAX, sigma_min=SIGMA_MIN, s_churn=S_CHURN,
                   guidance_scale=GUIDANCE_SCALE, generator=None, x_T=None, eps=None, start=0, pin=None, record=False):
-    """Heun with churn (pointe.md §5.6). Returns (last x0 prediction [B,6,N] scaled, trajectory).
+    """Heun with churn (k_diffusion.py sample_heun). Returns (last x0 prediction [B,6,N] scaled, trajectory).
     x_T / eps: the initial noise and per-step churn noises to reuse (drawn if None);
     start: first step (the edit pass starts at tau from the copy's x_{tau-1});
     pin: (trajectory, kept mask [B,N]) -- after every step i, x[kept] <- trajectory[i][kept]
-    (blendedpc.md A.7)."""
+    (BlendedPC k_diffusion.py)."""
     sig = karras_sigmas(steps, sigma_min, sigma_max)
     shape = guidance.shape
     dev = guidance.device
@@ -543,7 +821,7 @@ def karras_sample(model, diff, emb, guidance, steps=STEPS, sigma_max=SIGMA_MAX, 
 @torch.no_grad()
 def blended_edit(model, diff, full_guidance, mask, copy_emb, edit_emb, steps=STEPS, t_r=20, guidance_scale=GUIDANCE_SCALE,
                  generator=None, mode="blend"):
-    """BlendedPC (A.7): copy pass with the full guidance and "COPY"; edit pass with the masked
+    """BlendedPC (k_diffusion.py): copy pass with the full guidance and "COPY"; edit pass with the masked
     guidance and the prompt, from step tau = steps - t_r, kept points pinned to the copy
     trajectory. full_guidance [B,6,N] raw, mask [B,N] True = edited part. Returns raw
     (edited [B,6,N], copy [B,6,N])."""

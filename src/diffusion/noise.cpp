@@ -8,6 +8,8 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/random.hpp"
+#include "blendedpc/core/json.hpp"
 #include "blendedpc/diffusion/schedule.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -69,7 +71,9 @@ NoiseRecord NoiseRecord::load(const fs::path& noise_file, const fs::path& draws_
   auto from_json_file = [&](const fs::path& p) {
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(read_file_text(p));
+      const std::string text = read_file_text(p);
+      check_json_depth(text, p.string(), "draw list");
+      j = nlohmann::json::parse(text);
     } catch (const nlohmann::json::exception& e) {
       throw InputError(p.string(), std::string("not valid JSON: ") + e.what());
     }
@@ -82,6 +86,7 @@ NoiseRecord NoiseRecord::load(const fs::path& noise_file, const fs::path& draws_
     list_source = draws_json.string();
   } else if (file->metadata().count("draws")) {
     try {
+      check_json_depth(file->metadata().at("draws"), subject, "__metadata__ \"draws\"");
       list = nlohmann::json::parse(file->metadata().at("draws"));
     } catch (const nlohmann::json::exception& e) {
       throw InputError(subject, std::string("__metadata__ \"draws\" is not valid JSON: ") + e.what());
@@ -147,9 +152,8 @@ nlohmann::json NoiseRecord::draws_json() const {
   return list;
 }
 
-void NoiseRecord::save(const fs::path& noise_file) const {
+nlohmann::json NoiseRecord::add_tensors(weights::SafeTensorsWriter& w, const std::string& subject) const {
   nlohmann::json list = draws_json();
-  weights::SafeTensorsWriter w;
   std::vector<std::string> names;
   for (size_t k = 0; k < draws.size(); ++k) {
     const NoiseDraw& d = draws[k];
@@ -162,10 +166,16 @@ void NoiseRecord::save(const fs::path& noise_file) const {
     }
     names.push_back(name);
     if (static_cast<int64_t>(d.values.size()) != d.numel())
-      throw Error(noise_file.string(), "draw " + d.role.str() + " has " + std::to_string(d.values.size()) +
-                                           " values for shape " + weights::shape_str(d.shape));
+      throw Error(subject, "draw " + d.role.str() + " has " + std::to_string(d.values.size()) +
+                               " values for shape " + weights::shape_str(d.shape));
     w.add_f32(name, d.shape, d.values.data());
   }
+  return list;
+}
+
+void NoiseRecord::save(const fs::path& noise_file) const {
+  weights::SafeTensorsWriter w;
+  nlohmann::json list = add_tensors(w, noise_file.string());
   w.set_metadata("format", "blendedpc");
   w.set_metadata("kind", "noise");
   w.set_metadata("draws", list.dump());
@@ -251,5 +261,25 @@ void RecordingNoise::skip(size_t n, const NoiseRole& role) {
   d.used = false;
   record_.draws.push_back(std::move(d));
 }
+
+}  // namespace bpc::diffusion
+
+namespace bpc::diffusion {
+
+SeededNoise& StageSeededNoise::stream(const NoiseRole& role) {
+  const std::string key = role.run + "/" + role.stage;
+  for (auto& [k, s] : streams_)
+    if (k == key) return *s;
+  // The key's FNV-1a mixed into the seed, then splitmix64's finaliser.
+  uint64_t z = seed_ + 0x9e3779b97f4a7c15ull * (fnv1a(key) | 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  z ^= z >> 31;
+  streams_.emplace_back(key, std::make_unique<SeededNoise>(z));
+  return *streams_.back().second;
+}
+
+void StageSeededNoise::randn(float* out, size_t n, const NoiseRole& role) { stream(role).randn(out, n, role); }
+void StageSeededNoise::skip(size_t n, const NoiseRole& role) { stream(role).skip(n, role); }
 
 }  // namespace bpc::diffusion

@@ -3,7 +3,6 @@
 #include <algorithm>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/edit/pipeline.hpp"
 #include "blendedpc/io/fps.hpp"
 #include "blendedpc/io/npy.hpp"
 
@@ -38,7 +37,7 @@ io::Coords Prepared::to_source(const io::Coords& pointe) const {
 }
 
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
-                       int64_t start_second) {
+                       int64_t start_second, const io::Normalization* fixed) {
   Prepared p;
   p.frame = frame;
   p.source_points = cloud.size();
@@ -46,9 +45,16 @@ Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_poin
     throw InputError("input", "has " + std::to_string(cloud.size()) + " points; the model needs at least " +
                                   std::to_string(n_points) + " (sample a mesh with more points)");
   io::Coords c = cloud.coords;
-  if (frame != InputFrame::shapetalk_npz) {
+  // Checked for every frame (a ShapeTalk NPZ too, used at its own scale): finite extent
+  // within io::kMaxExtent, not a single repeated point.
+  io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
+  if (u.scale == 1.0f && (c.rowwise() - c.row(0)).cwiseAbs().maxCoeff() == 0.0f)
+    throw InputError("input", "all " + std::to_string(cloud.size()) + " points are the same point: nothing to edit");
+  if (frame != InputFrame::shapetalk_npz && fixed) {
+    p.norm = *fixed;  // an earlier edit's frame and scale (a chained edit)
+    c = p.norm.apply(c);
+  } else if (frame != InputFrame::shapetalk_npz) {
     // ShapeTalk-like scale: bbox centre at the origin, largest radius kShapeTalkRadius.
-    io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
     p.norm.center = u.center;
     p.norm.scale = u.scale * kShapeTalkRadius;
     c = p.norm.apply(c);

@@ -41,9 +41,9 @@ const std::vector<Category> kCategories = {
 };
 
 // Our synonym map per category: word (singular, or a fixed form such as
-// "legged") -> part. The lists first (chair seat <- base, not
-// ChangeIt3D's leg <- base, is the choice), then ChangeIt3D's keyword
-// map (spec C.8) singularised where it does not conflict.
+// "legged") -> part. Our own lists first (chair seat <- base, where
+// ChangeIt3D has leg <- base), then ChangeIt3D's keyword map
+// (changeit3d in_out/datasets/shape_net_parts.py) singularised where it does not conflict.
 using Synonyms = std::map<std::string, std::string>;
 
 Synonyms make_synonyms(const std::vector<std::pair<std::string, std::vector<std::string>>>& lists) {
@@ -360,6 +360,33 @@ std::vector<int> changeit3d_referred_parts(const std::string& shape_class,
   }
   std::sort(out.begin(), out.end());
   return out;
+}
+
+std::string category_named_by_path(const std::filesystem::path& p, const std::vector<std::string>& names) {
+  std::string found;
+  bool ambiguous = false;
+  auto match = [&](std::string w) {
+    for (auto& ch : w) ch = char(std::tolower((unsigned char)ch));
+    for (auto& name : names) {
+      std::string n = name;
+      for (auto& ch : n) ch = char(std::tolower((unsigned char)ch));
+      if (w == n || w == n + "s") {
+        if (found.empty()) found = name;
+        else if (found != name) ambiguous = true;
+      }
+    }
+  };
+  for (auto& e : p.parent_path()) match(e.string());
+  std::string word;
+  for (unsigned char c : p.filename().string() + " ") {
+    if (std::isalpha(c)) {
+      word += char(c);
+    } else if (!word.empty()) {
+      match(word);
+      word.clear();
+    }
+  }
+  return ambiguous ? "" : found;
 }
 
 }  // namespace bpc::segment

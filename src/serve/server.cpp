@@ -429,7 +429,7 @@ struct Server::Impl {
         end = JobState::failed;
         error = std::string("blendedpc: error: ") + e.what();
       }
-      if (end != JobState::done) {  // nothing half-written stays (run_pipeline removed its staging)
+      if (end != JobState::done) {  // nothing half-written stays (the outputs are published as a whole)
         std::error_code ec;
         fs::remove_all(j->out, ec);
       }

@@ -22,7 +22,7 @@ def fixtures_dir():
 
 
 def byte_chars():
-    """CLIP's byte-to-unicode alphabet in id order (pointe.md §6.4), written out for the test."""
+    """CLIP's byte-to-unicode alphabet in id order (clip/simple_tokenizer.py bytes_to_unicode), written out for the test."""
     first = list(range(0x21, 0x7F)) + list(range(0xA1, 0xAD)) + list(range(0xAE, 0x100))
     rest = [b for b in range(256) if b not in first]
     return [chr(b) for b in first] + [chr(0x100 + i) for i in range(len(rest))]
@@ -63,7 +63,10 @@ def main():
         print("  (no fixtures: synthetic merges, tokenizer cases skipped)")
         letters = "abcdefghij"
         merges = ["%s %s" % (a, b) for a in letters for b in letters][:60]
-        gz = os.path.join(d, "bpe_simple_vocab_16e6.txt.gz")
+        # In a folder of its own: beside the checkpoint the converter would find it
+        # unasked, and the "no merges" refusal below would not be tested.
+        os.makedirs(os.path.join(d, "merges"), exist_ok=True)
+        gz = os.path.join(d, "merges", "bpe_simple_vocab_16e6.txt.gz")
         with gzip.open(gz, "wt", encoding="utf-8") as f:
             f.write("\"bpe_simple_vocab_16e6.txt#version: 0.2\n" + "\n".join(merges) + "\n")
         vocab = 512 + len(merges) + 2

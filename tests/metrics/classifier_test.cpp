@@ -50,7 +50,7 @@ TEST_F(TinyClassifier, LoadsTheShapeTalkClassMapAndFullSizeLayout) {
   for (const auto& n : f->names())
     if (n.find("num_batches_tracked") == std::string::npos && n.find("running_") == std::string::npos)
       params += f->info(n).numel();
-  EXPECT_EQ(params, 828766);  // spec C.4, 30 classes
+  EXPECT_EQ(params, 828766);  // changeit3d PointcloudClassifier, 30 classes
 }
 
 TEST_F(TinyClassifier, ProbabilitiesSumToOneAndIgnorePointOrderPositionAndScale) {
@@ -151,7 +151,7 @@ void tiny_pointnet_seg_weights_for_cost(const bpc::testing::ScratchDir& dir) {
 }
 
 // Not a correctness check: the per-row cost of each metric on 2048-point
-// clouds with the full-size classifier (the numbers the issue asks for).
+// clouds with the full-size classifier.
 TEST_F(TinyClassifier, ReportsPerRowCostOn2048PointClouds) {
   Coords a = random_cloud(2048, 21), b = random_cloud(2048, 22);
   auto time = [](const char* what, int reps, auto&& f) {

@@ -19,7 +19,9 @@
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/model/sdf_mesh.hpp"
 #include "blendedpc/nn/attention.hpp"
+#include "blendedpc/nn/kernel_path.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/text/clip_text.hpp"
 #include "blendedpc/text/tiny_clip.hpp"
@@ -43,7 +45,45 @@ struct BenchOptions {
   bool skip_upsampler = false;
   bool deviation = false;  // run each fast knob on a mid-size model and measure its deviation
   int dev_width = 256, dev_layers = 4, dev_heads = 4;
+  bool skip_sdf = false;
+  bool sdf_only = false;
+  int sdf_grid = 128;    // marching_cubes_mesh's default grid
+  int sdf_batches = 8;   // query batches of 4096 timed; the rest of the grid is extrapolated (0 = all)
+  std::string reference;  // --reference FILE.json: figures to compare with (bench --json keys)
+  bool paths = false;  // only compare the kernel paths this CPU supports
 };
+
+// Reference figures the user passes (--reference FILE.json): any of the
+// numeric keys that bench --json writes (e.g. the official code's times
+// measured on the same machine), and an optional "label". Nothing is built in.
+struct Reference {
+  std::string label;
+  nlohmann::json values = nlohmann::json::object();
+  bool has(const char* key) const { return values.contains(key) && values[key].is_number(); }
+  double get(const char* key) const { return values[key].get<double>(); }
+  // "; reference LABEL R s (2.50x)" when the reference has key, else "".
+  std::string vs(const char* key, double ours) const {
+    if (!has(key)) return "";
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "; reference %s %.3g s (%.2fx)", label.c_str(), get(key), get(key) / ours);
+    return buf;
+  }
+};
+
+Reference read_reference(const std::string& file) {
+  Reference r;
+  if (file.empty()) return r;
+  std::ifstream in(file);
+  if (!in) throw InputError(file, "cannot open the --reference file");
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object())
+    throw InputError(file, "expected a JSON object of bench figures (the keys of bench --json, e.g. \"edit_s\")");
+  r.label = j.contains("label") && j["label"].is_string() ? j["label"].get<std::string>() : "(" + file + ")";
+  for (auto& [k, v] : j.items())
+    if (v.is_number()) r.values[k] = v;
+  if (r.values.empty()) throw InputError(file, "no numeric bench figure (e.g. \"edit_s\": 3960) in the --reference file");
+  return r;
+}
 
 // Max relative deviation of b from a: max|a - b| / max|a|.
 double rel_dev(const std::vector<float>& a, const std::vector<float>& b) {
@@ -137,10 +177,10 @@ double sgemm_gflops() {
   });
 }
 
-// The same product through OpenBLAS with its own threads: the reference rate
-// issue 8 states the machine's fp32 floor in ("2-thread sgemm ~200 GFLOP/s,
-// OpenBLAS"). The engine never runs this path with more than one BLAS thread
-// (see core/threads.cpp), so the count is set back to 1 afterwards.
+// The same product through OpenBLAS with its own threads: the rate of the
+// machine's stock BLAS, a second floor to state the edit against. The engine
+// never runs this path with more than one BLAS thread (see core/threads.cpp),
+// so the count is set back to 1 afterwards.
 double openblas_sgemm_gflops(int threads) {
   openblas_set_num_threads(threads);
   const double r = probe_gflops([](int m, int n, int k, const float* a, const float* b, float* c) {
@@ -158,8 +198,106 @@ void fill(std::vector<float>& v, uint32_t seed, float lo, float hi) {
   }
 }
 
+// --paths: each kernel path this CPU supports, forced in turn, on the same
+// model-shaped product and attention, in one run (ratios are what to read on
+// a shared machine).
+int run_paths(const BenchOptions& o) {
+  const nn::KernelPath keep = nn::kernel_path();
+  const bool keep_own = nn::avx2_own_gemm();
+  nlohmann::ordered_json j;
+  j["cpu"] = cpu_model();
+  j["cpu_features"] = nn::cpu_features();
+  j["threads"] = num_threads();
+  if (!o.json)
+    std::printf("cpu: %s (%s), threads: %d, default path: %s\n", cpu_model().c_str(), nn::cpu_features().c_str(),
+                num_threads(), nn::kernel_path_name(keep));
+  struct Variant {
+    nn::KernelPath p;
+    bool own;  // avx2: our GEMM for the products instead of OpenBLAS
+  };
+  for (Variant v : {Variant{nn::KernelPath::Portable, false}, Variant{nn::KernelPath::Avx2, false},
+                    Variant{nn::KernelPath::Avx2, true}, Variant{nn::KernelPath::Avx512, false}}) {
+    const nn::KernelPath p = v.p;
+    if (!nn::kernel_path_supported(p)) continue;
+    nn::set_kernel_path(p);
+    nn::set_avx2_own_gemm(v.own);
+    const std::string name = std::string(nn::kernel_path_name(p)) + (v.own ? "+own-gemm" : "");
+    const double g = sgemm_gflops();
+    const int at = 1024, aw = 512;
+    nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
+    std::vector<float> qkv(size_t(at) * 3 * aw), aout(size_t(at) * aw);
+    fill(qkv, 7, -1.f, 1.f);
+    nn::AttentionScratch sc;
+    const double ta = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
+    const double fa = 4.0 * at * double(at) * aw;
+    j["paths"][name] = {{"gemm", nn::gemm_backend()}, {"sgemm_gflops", g},
+                                           {"attention_1024_s", ta}, {"attention_1024_gflops", fa / ta / 1e9}};
+    if (!o.json)
+      std::printf("  %-16s products %-18s gemm 1026x512 * 512x1536: %6.1f GFLOP/s; attention 8x64 over %d tokens: "
+                  "%.4f s (%.1f GFLOP/s)\n",
+                  name.c_str(), nn::gemm_backend().c_str(), g, at, ta, fa / ta / 1e9);
+  }
+  nn::set_kernel_path(keep);
+  nn::set_avx2_own_gemm(keep_own);
+  if (o.json) std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
+// Point-E's SDF model at the real config (point_e/models/configs.py "sdf") on a
+// 4096-point cloud: the encoder once, then grid^3 queries in batches of 4096 as
+// marching_cubes_mesh runs them.
+struct SdfBench {
+  double encode_s = 0, grid_s = 0, measured_s = 0, gflops = 0;
+  int batches = 0, measured = 0;
+};
+
+SdfBench bench_sdf(const BenchOptions& o) {
+  SdfBench r;
+  const model::SdfConfig cfg = model::real_sdf_config();
+  model::SdfModel sdf = model::random_sdf(cfg, 21);
+  const int n = cfg.n_ctx;
+  std::vector<float> cloud(3 * size_t(n));
+  fill(cloud, 22, -0.45f, 0.45f);
+  model::SdfEncoded enc;
+  r.encode_s = best_time(1, [&] { sdf.encode(cloud, enc); });
+  const int g = o.sdf_grid, batch = 4096;
+  const size_t total = size_t(g) * g * g;
+  r.batches = int((total + batch - 1) / batch);
+  r.measured = o.sdf_batches > 0 ? std::min(o.sdf_batches, r.batches) : r.batches;
+  std::vector<float> out(batch);
+  size_t queries = 0;
+  const double t0 = now_s();
+  for (int b = 0; b < r.measured; ++b) {
+    const size_t start = size_t(b) * batch, count = std::min<size_t>(batch, total - start);
+    auto q = model::sdf_grid_coords(g, 1.02, start, count);
+    sdf.predict(enc, q, std::span<float>(out.data(), count));
+    queries += count;
+  }
+  r.measured_s = now_s() - t0;
+  r.grid_s = r.measured_s * double(total) / double(queries);
+  r.gflops = sdf.predict_flops(int(queries), n) / r.measured_s / 1e9;
+  return r;
+}
+
 int run_bench(const BenchOptions& o) {
+  if (o.paths) return run_paths(o);
+  const Reference ref_figures = read_reference(o.reference);  // before any work: a bad file fails at once
   const int threads = num_threads();
+  if (o.sdf_only) {
+    const SdfBench b = bench_sdf(o);
+    nlohmann::ordered_json j;
+    j["cpu"] = cpu_model();
+    j["threads"] = threads;
+    j["gemm"] = nn::gemm_backend();
+    j["sdf_encode_s"] = b.encode_s;
+    j["sdf_grid_s"] = b.grid_s;
+    j["sdf_grid_size"] = o.sdf_grid;
+    j["sdf_grid_batches_timed"] = b.measured;
+    j["sdf_grid_batches"] = b.batches;
+    j["sdf_grid_gflops"] = b.gflops;
+    std::printf("%s\n", o.json ? j.dump().c_str() : j.dump(2).c_str());
+    return 0;
+  }
   // --edit also loads a CLIP-sized text tower (below); its file is written
   // first, before the models are in memory, so the writer's buffer does not
   // raise the peak RSS.
@@ -170,8 +308,9 @@ int run_bench(const BenchOptions& o) {
   const double sgemm = sgemm_gflops();
   const double sgemm_blas = openblas_sgemm_gflops(threads);
   if (!o.json)
-    std::printf("cpu: %s, threads: %d, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s (OpenBLAS, %d threads: %.1f)\n",
-                cpu_model().c_str(), threads, nn::gemm_backend().c_str(), sgemm, threads, sgemm_blas);
+    std::printf("cpu: %s, threads: %d, kernels: %s, GEMM: %s\ngemm 1026x512 * 512x1536: %.1f GFLOP/s (OpenBLAS, %d threads: %.1f)\n",
+                cpu_model().c_str(), threads, nn::kernel_path_name(nn::kernel_path()), nn::gemm_backend().c_str(), sgemm,
+                threads, sgemm_blas);
 
   // Inpaint-E at the real size (base40M-textvec + 12 control blocks); the
   // unused backbone.resblocks are not generated.
@@ -198,9 +337,9 @@ int run_bench(const BenchOptions& o) {
   if (!o.json) {
     std::printf("inpaint-e (W %d, L %d, H %d, %d tokens): weights generated in %.2f s, guidance prepared in %.3f s\n",
                 icfg.width, icfg.layers, icfg.heads, icfg.tokens(), t_gen, t_prepare);
-    std::printf("  CFG-pair forward (cached guidance): %.3f s, %.1f GFLOP, %.1f GFLOP/s (%.0f %% of sgemm); "
-                "reference PyTorch 3.38 s (%.2fx), target <= 1.35 s\n",
-                t_cfg, f_cfg / 1e9, f_cfg / t_cfg / 1e9, 100 * f_cfg / t_cfg / 1e9 / sgemm, 3.38 / t_cfg);
+    std::printf("  CFG-pair forward (cached guidance): %.3f s, %.1f GFLOP, %.1f GFLOP/s (%.0f %% of sgemm)%s\n",
+                t_cfg, f_cfg / 1e9, f_cfg / t_cfg / 1e9, 100 * f_cfg / t_cfg / 1e9 / sgemm,
+                ref_figures.vs("inpaint_e_cfg_forward_s", t_cfg).c_str());
     std::printf("  CFG-pair forward (uncached):        %.3f s, %.1f GFLOP, %.1f GFLOP/s\n", t_uncached,
                 f_unc / 1e9, f_unc / t_uncached / 1e9);
   }
@@ -231,12 +370,12 @@ int run_bench(const BenchOptions& o) {
     f_up_upstream = up.upstream_forward_flops(1);
     if (!o.json)
       std::printf("upsampler (%d tokens, computed as %d): forward %.3f s, %.1f GFLOP (upstream sequence %.1f), "
-                  "%.1f GFLOP/s (%.0f %% of sgemm); reference PyTorch 15.5 s (%.2fx), target <= 6.2 s\n",
+                  "%.1f GFLOP/s (%.0f %% of sgemm)%s\n",
                   ucfg.tokens(), ucfg.collapsed_tokens(), t_up, f_up / 1e9, f_up_upstream / 1e9, f_up / t_up / 1e9,
-                  100 * f_up / t_up / 1e9 / sgemm, 15.5 / t_up);
+                  100 * f_up / t_up / 1e9 / sgemm, ref_figures.vs("upsampler_forward_s", t_up).c_str());
   }
   // ---- attention alone: 64-wide heads over the upsampler's 4098 computed tokens
-  // (the uncollapsed upstream sequence too, 4353 tokens, as the target names it)
+  // (the uncollapsed upstream sequence too, 4353 tokens)
   auto time_attention = [&](int at, double& secs, double& flop) {
     const int aw = 512;
     nn::AttentionSpec sp{aw, 8, nn::QkvLayout::PerHeadFused, false};
@@ -246,7 +385,7 @@ int run_bench(const BenchOptions& o) {
     secs = best_time(o.repeats, [&] { nn::attention(sp, qkv.data(), at, aout.data(), sc); });
     flop = 4.0 * at * double(at) * aw;
     if (!o.json)
-      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm), target >= 70 %%\n", at,
+      std::printf("attention (8 heads of 64 over %d tokens): %.3f s, %.1f GFLOP/s (%.0f %% of sgemm)\n", at,
                   secs, flop / secs / 1e9, 100 * flop / secs / 1e9 / sgemm);
   };
   double t_att = 0, f_att = 0, t_att_full = 0, f_att_full = 0;
@@ -364,11 +503,12 @@ int run_bench(const BenchOptions& o) {
       std::printf("  fp32 floor (%.1f TFLOP at the mean of the probes around the edit, %.1f GFLOP/s): %.1f s -> %.2fx the floor"
                   " (%.2fx against the fastest probe)\n",
                   floor_flop / 1e12, sgemm_edit, floor_s, edit_s / floor_s, edit_s / floor_fastest_s);
-      std::printf("  fp32 floor at OpenBLAS's rate (issue 8's reference sgemm; %.1f / %.1f GFLOP/s around the edit): %.1f s"
+      std::printf("  fp32 floor at OpenBLAS's rate (%.1f / %.1f GFLOP/s around the edit): %.1f s"
                   " -> %.2fx that floor\n",
                   blas_before, blas_after, floor_blas_s, edit_s / floor_blas_s);
-      std::printf("  official flow (copy + edit runs, both upsampled) ~3960 s: %.2fx faster; its edit run alone ~1990 s: %.2fx\n",
-                  3960 / edit_s, 1990 / edit_s);
+      if (ref_figures.has("edit_s"))
+        std::printf("  reference %s: edit %.1f s, %.2fx this edit's time\n", ref_figures.label.c_str(),
+                    ref_figures.get("edit_s"), ref_figures.get("edit_s") / edit_s);
       std::printf("  fast-profile knobs (per-call times measured in each precision; bf16 %.3f s / %.3f s per call):\n",
                   base16, up16);
     }
@@ -378,7 +518,8 @@ int run_bench(const BenchOptions& o) {
       const double est = double(base_calls(k)) * (b16 ? base16 : edit_base_call_s) +
                          double(up_calls(k)) * (b16 ? up16 : edit_up_call_s);
       knob_seconds.push_back({k.name, est});
-      if (!o.json) std::printf("    %-40s %7.1f s = %5.1f min, %5.2fx the official flow\n", k.name, est, est / 60, 3960 / est);
+      if (!o.json)
+        std::printf("    %-40s %7.1f s = %5.1f min%s\n", k.name, est, est / 60, ref_figures.vs("edit_s", est).c_str());
     }
   }
   // ---- deviation of each knob from full fidelity, on a mid-size model (full runs, same seed)
@@ -472,11 +613,21 @@ int run_bench(const BenchOptions& o) {
                     d.chamfer_kept);
     }
   }
+  SdfBench sdfb;
+  if (!o.skip_sdf) {
+    sdfb = bench_sdf(o);
+    if (!o.json)
+      std::printf("sdf (W 256, 8+4 layers, 4096 points): encode %.3f s; grid %d^3 = %.2f M queries: %.1f s "
+                  "(%d of %d batches timed, %.1f GFLOP/s)\n",
+                  sdfb.encode_s, o.sdf_grid, std::pow(double(o.sdf_grid), 3) / 1e6, sdfb.grid_s, sdfb.measured,
+                  sdfb.batches, sdfb.gflops);
+  }
   const double rss = peak_rss_mib();
   if (o.json) {
     nlohmann::ordered_json j;
     j["cpu"] = cpu_model();
     j["threads"] = threads;
+    j["kernel_path"] = nn::kernel_path_name(nn::kernel_path());
     j["gemm"] = nn::gemm_backend();
     j["sgemm_gflops"] = sgemm;
     j["sgemm_openblas_gflops"] = sgemm_blas;
@@ -505,8 +656,10 @@ int run_bench(const BenchOptions& o) {
       j["sgemm_openblas_gflops_after_edit"] = blas_after;
       j["fp32_floor_openblas_s"] = floor_blas_s;
       j["edit_vs_floor_openblas"] = edit_s / floor_blas_s;
-      j["speedup_vs_official_flow"] = 3960 / edit_s;
-      for (auto& [name, secs] : knob_seconds) j["knobs"][name] = {{"edit_s", secs}, {"speedup_vs_official_flow", 3960 / secs}};
+      for (auto& [name, secs] : knob_seconds) {
+        j["knobs"][name] = {{"edit_s", secs}};
+        if (ref_figures.has("edit_s")) j["knobs"][name]["reference_edit_s_ratio"] = ref_figures.get("edit_s") / secs;
+      }
     }
     j["attention_s"] = t_att;
     j["attention_gflops"] = f_att / t_att / 1e9;
@@ -526,7 +679,22 @@ int run_bench(const BenchOptions& o) {
                                 {"max_displacement_edited", d.max_disp_edited}, {"max_displacement_kept", d.max_disp_kept},
                                 {"chamfer_x1000", d.chamfer},         {"chamfer_x1000_edited", d.chamfer_edited},
                                 {"chamfer_x1000_kept", d.chamfer_kept}};
+    if (!o.skip_sdf) {
+      j["sdf_encode_s"] = sdfb.encode_s;
+      j["sdf_grid_s"] = sdfb.grid_s;
+      j["sdf_grid_size"] = o.sdf_grid;
+      j["sdf_grid_batches_timed"] = sdfb.measured;
+      j["sdf_grid_batches"] = sdfb.batches;
+      j["sdf_grid_gflops"] = sdfb.gflops;
+    }
     j["peak_rss_mib"] = rss;
+    if (!o.reference.empty()) {
+      // reference value / this run's value for every figure both have (a time ratio > 1: this run is faster)
+      j["reference"] = {{"file", o.reference}, {"label", ref_figures.label}};
+      for (auto& [k, v] : ref_figures.values.items())
+        if (j.contains(k) && j[k].is_number() && j[k].get<double>() != 0)
+          j["reference"]["ratios"][k] = v.get<double>() / j[k].get<double>();
+    }
     std::printf("%s\n", j.dump().c_str());
   } else {
     std::printf("peak RSS: %.0f MiB\n", rss);
@@ -541,7 +709,9 @@ void register_bench(CLI::App& app, Context& ctx) {
   auto* sub = app.add_subcommand("bench", "Benchmark the models at full size (random weights in memory)");
   sub->add_flag("--json", o->json, "Print one JSON object");
   sub->add_flag("--edit", o->edit, "Also time a full-size edit (copy pass, edit pass from tau = 44, upsampler)");
-  sub->add_option("--steps", o->steps, "With --edit: steps run per stage; fewer than 64 are extrapolated")->capture_default_str();
+  sub->add_option("--steps", o->steps, "With --edit: steps run per stage, 1 to 64; fewer than 64 are extrapolated")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
   sub->add_option("--repeats", o->repeats, "Timed runs per forward; the best is reported")->check(CLI::PositiveNumber);
   sub->add_flag("--no-upsampler", o->skip_upsampler, "Skip the upsampler forward");
   sub->add_flag("--deviation", o->deviation,
@@ -549,6 +719,19 @@ void register_bench(CLI::App& app, Context& ctx) {
   sub->add_option("--dev-width", o->dev_width, "--deviation model width")->capture_default_str();
   sub->add_option("--dev-layers", o->dev_layers, "--deviation model layers")->capture_default_str();
   sub->add_option("--dev-heads", o->dev_heads, "--deviation model heads")->capture_default_str();
+  sub->add_option("--reference", o->reference,
+                  "JSON file of figures to compare with (keys of bench --json, e.g. another run's output; optional \"label\")");
+  sub->add_flag("--paths", o->paths, "Only compare the kernel paths this CPU supports (product and attention)");
+  sub->footer("Examples:\n"
+              "  blendedpc bench\n"
+              "  blendedpc bench --paths            # each kernel path this CPU supports, in one run\n"
+              "  BLENDEDPC_KERNEL=portable blendedpc bench --edit --json\n");
+  sub->add_flag("--sdf-only", o->sdf_only, "Only the SDF model's grid evaluation");
+  sub->add_flag("--no-sdf", o->skip_sdf, "Skip the SDF model's grid evaluation (sdf_grid_s)");
+  sub->add_option("--sdf-grid", o->sdf_grid, "SDF grid samples per side")->capture_default_str();
+  sub->add_option("--sdf-batches", o->sdf_batches,
+                  "SDF query batches (4096 each) timed; the whole grid is extrapolated from them (0 = all)")
+      ->capture_default_str();
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_bench(*o); }; });
 }

@@ -83,7 +83,14 @@ int run_eval_cli(EvalCliOptions& o, const Context& ctx) {
   std::printf("eval: shard %s: %lld rows (%lld resumed, %lld run now): %lld ok, %lld failed, %.1f s\n",
               e.shard.str().c_str(), (long long)s.in_shard, (long long)s.resumed, (long long)s.ran, (long long)s.ok,
               (long long)s.failed, s.seconds);
+  std::printf("eval: %d model loads, %d copy passes run, %d reused\n", s.session.model_loads,
+              s.session.copy_passes_run, s.session.copy_passes_reused);
   std::printf("results: %s\n", s.results.string().c_str());
+  if (s.failed > 0) {
+    print_error(std::to_string(s.failed) + " of " + std::to_string(s.in_shard) +
+                " rows failed (status \"failed\" in results.jsonl; --retry-failed runs them again)");
+    return 1;
+  }
   return 0;
 }
 
@@ -108,7 +115,7 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->add_option("--limit", e.limit, "Only the first N selected rows (before sharding; -1 = all)")->capture_default_str();
   sub->add_flag("--keep-outputs", e.keep_outputs, "Keep each edit's outputs in <out>/edits/<row-id>/");
   sub->add_flag("--retry-failed", e.retry_failed, "Run again the rows recorded as failed");
-  sub->add_option("--models", o->models, "Models folder (default $BLENDEDPC_MODELS, else data/models)");
+  add_models_option(sub, o->models);
   sub->add_option("--steps", p.edit.steps, "Karras-Heun steps of the base stage")->capture_default_str();
   sub->add_option("--t-r", p.edit.t_r, "Blended steps t_r (tau = steps - t_r)")->capture_default_str();
   sub->add_option("--transition-step", o->transition_step, "Give tau directly");
@@ -116,9 +123,17 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->add_flag("--no-upsample", o->no_upsample, "Evaluate the base stage's points");
   sub->add_option("--guidance", p.edit.guidance_scale, "Classifier-free guidance scale")->capture_default_str();
   sub->add_option("--seed", p.seed, "Seed of the FPS starts and the noise (every row)")->capture_default_str();
-  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")->capture_default_str();
-  sub->add_flag("--postprocess", p.postprocess, "Snap kept output points to their nearest input point");
+  sub->add_option("--mode", o->mode, "blend | inpaint-only | repaint")
+      ->check(CLI::IsMember({"blend", "inpaint-only", "repaint"}))
+      ->capture_default_str();
+  sub->add_flag("--postprocess", p.postprocess,
+                "The official run_inference.py post-process (re-segment the output, snap the points outside the part "
+                "to their nearest input point)");
   sub->add_option("--copy-prompt", p.copy_prompt, "Prompt of the reconstruction pass")->capture_default_str();
+  sub->footer("Examples:\n"
+              "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --classes chair --out run1\n"
+              "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --shard 0/4 --out run1\n"
+              "  blendedpc eval --report run1 run2 --out report\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [&ctx, o] { return run_eval_cli(*o, ctx); }; });
 }

@@ -40,6 +40,15 @@ int run_render(const RenderCliOptions& o) {
     throw InputError("--frame '" + o.frame + "'", "expected shapetalk (Y up: ShapeTalk, ShapeNet, most meshes) or pointe (Z up)");
   std::filesystem::path out = o.out;
   if (out.extension() != ".png") throw InputError("--out " + out.string(), "expected a .png file");
+  // The renderer holds about 16 bytes per supersampled pixel; 8192 x 8192 of them is 1 GiB.
+  constexpr int kMaxRenderSide = 8192;
+  if (o.size < 1 || o.supersample < 1 || int64_t(o.size) * o.supersample > kMaxRenderSide)
+    throw InputError("--size " + std::to_string(o.size) + " --supersample " + std::to_string(o.supersample),
+                     "expected size >= 1, supersample >= 1 and size x supersample <= " +
+                         std::to_string(kMaxRenderSide) + " pixels (the image would not fit in memory)");
+  if (int64_t(o.in.size()) * o.size * o.size > (int64_t(1) << 28))
+    throw InputError("--in (" + std::to_string(o.in.size()) + " views) --size " + std::to_string(o.size),
+                     "the tiled image would exceed 2^28 pixels; render fewer views or a smaller --size");
   render::RenderOptions ro;
   ro.width = ro.height = o.size;
   ro.radius = o.radius;
@@ -90,7 +99,9 @@ void register_render(CLI::App& app, Context& ctx) {
       ->required();
   sub->add_option("--out", o->out, "Output PNG")->required();
   sub->add_option("--size", o->size, "Image width and height of each view in pixels")->capture_default_str();
-  sub->add_option("--frame", o->frame, "Axes of the input: shapetalk (Y up) or pointe (Z up)")->capture_default_str();
+  sub->add_option("--frame", o->frame, "Axes of the input: shapetalk (Y up) or pointe (Z up)")
+      ->check(CLI::IsMember({"shapetalk", "pointe"}))
+      ->capture_default_str();
   sub->add_option("--radius", o->radius, "Point sphere radius in world units")->capture_default_str();
   sub->add_option("--supersample", o->supersample, "Anti-aliasing factor (1 = off)")->capture_default_str();
   sub->add_flag("--no-shading", o->no_shading, "Flat colours instead of shaded spheres");
@@ -107,6 +118,10 @@ void register_render(CLI::App& app, Context& ctx) {
   sub->add_option("--frame-ms", o->frame_ms, "With --turntable: milliseconds per frame")
       ->check(CLI::Range(1, 65535))
       ->capture_default_str();
+  sub->footer("Examples:\n"
+              "  blendedpc render --in chair.ply --out chair.png\n"
+              "  blendedpc render --in before.ply --in after.ply --fit 0.4 --same-frame --out pair.png\n"
+              "  blendedpc render --in before.ply --in after.ply --turntable 36 --out turn.png\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [o] { return run_render(*o); }; });
 }

@@ -39,7 +39,7 @@ int run_serve(const ServeCliOptions& o, const Context& ctx) {
   so.max_queue = o.queue;
   so.quiet = ctx.quiet;
   if (!o.shapes.empty() && !std::filesystem::is_directory(o.shapes)) throw InputError("--shapes " + o.shapes, "not a folder");
-  serve::Server server(so, serve::make_pipeline_backend(models_dir(o.models)));
+  serve::Server server(so, serve::make_session_backend(models_dir(o.models)));
   server.bind();
   std::printf("blendedpc serve: %s (Ctrl-C stops)\n", server.url().c_str());
   std::fflush(stdout);

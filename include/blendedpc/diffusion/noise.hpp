@@ -1,6 +1,6 @@
 #pragma once
-// Where the sampler's Gaussian draws come from (spec pointe.md §9.12, fixtures
-// README §5 "Random draws").
+// Where the sampler's Gaussian draws come from (torch.randn in upstream's
+// k_diffusion.py; the recorded layout is the oracle fixtures', docs/fidelity.md).
 //
 // Every draw has a role: the run ("copy", "edit", ...), the stage ("base",
 // "upsampler") and its name in the run ("x_T" or "eps_<i>"). Per stage the
@@ -27,6 +27,10 @@
 #include <random>
 #include <string>
 #include <vector>
+
+namespace bpc::weights {
+class SafeTensorsWriter;
+}
 
 namespace bpc::diffusion {
 
@@ -103,6 +107,9 @@ class NoiseRecord {
   void save(const std::filesystem::path& noise_file) const;
   // The draw list in the fixture's fixture.json:draws format.
   nlohmann::json draws_json() const;
+  // Adds every draw with values to a writer (as save() does) and returns the
+  // draw list naming them, for files that carry draws beside other tensors.
+  nlohmann::json add_tensors(weights::SafeTensorsWriter& w, const std::string& subject) const;
 
   // The k-th draw (0-based) with this role, or null.
   const NoiseDraw* find(const NoiseRole& role, int occurrence = 0) const;
@@ -147,6 +154,20 @@ class RecordingNoise : public NoiseSource {
  private:
   NoiseSource& inner_;
   NoiseRecord& record_;
+};
+
+// A NoiseSource with an independent seeded stream per (run, stage), so that
+// e.g. upsampling the copy pass does not change the edit's draws.
+class StageSeededNoise : public NoiseSource {
+ public:
+  explicit StageSeededNoise(uint64_t seed) : seed_(seed) {}
+  void randn(float* out, size_t n, const NoiseRole& role) override;
+  void skip(size_t n, const NoiseRole& role) override;
+
+ private:
+  SeededNoise& stream(const NoiseRole& role);
+  uint64_t seed_;
+  std::vector<std::pair<std::string, std::unique_ptr<SeededNoise>>> streams_;
 };
 
 }  // namespace bpc::diffusion

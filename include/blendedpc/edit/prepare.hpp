@@ -1,6 +1,6 @@
 #pragma once
-// Input preparation for an edit (BlendedPC run_inference.py; fixtures README
-// §5 "Input preparation"): the cloud in the Point-E frame, FPS to 4096 then to
+// Input preparation for an edit (BlendedPC run_inference.py):
+// the cloud in the Point-E frame, FPS to 4096 then to
 // the model's N points, and the copy guidance in encode() layout.
 #include <filesystem>
 #include <string>
@@ -37,8 +37,14 @@ struct Prepared {
 };
 
 // start_first / start_second: FPS start indices (upstream draws them with
-// random.randrange; pass recorded ones to reproduce a run).
+// random.randrange; pass recorded ones to reproduce a run). `fixed`: use this
+// normalisation instead of computing one (an earlier edit's, so a chained edit
+// keeps the original frame and scale); ignored for ShapeTalk NPZ frames.
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
-                       int64_t start_second);
+                       int64_t start_second, const io::Normalization* fixed = nullptr);
+
+// ShapeTalk's radius: the scale every non-ShapeTalk input is brought to
+// (ShapeTalk clouds lie in a sphere of radius ~0.37-0.42).
+inline constexpr float kShapeTalkRadius = 0.4f;
 
 }  // namespace bpc::edit

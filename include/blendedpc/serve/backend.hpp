@@ -5,9 +5,8 @@
 //                model's points and segment them (parts shown before an edit)
 //   find_part    the part a prompt names (shown before running)
 //   run_edit     one edit, its outputs written atomically into a folder
-// make_pipeline_backend() implements it on edit::run_pipeline (each edit loads
-// its models and runs its copy pass); an EditSession-based one keeps the models
-// loaded and reuses a shape's copy pass across prompts.
+// make_session_backend() implements it on one edit::EditSession: the models stay
+// loaded and a shape's copy pass is reused across the prompts tried on it.
 #include <atomic>
 #include <filesystem>
 #include <functional>
@@ -67,10 +66,10 @@ class EditBackend {
   virtual std::vector<std::string> run_edit(const ShapeInfo& shape, const EditJob& job,
                                             const std::filesystem::path& out_dir, const ProgressCallback& progress,
                                             const std::atomic<bool>& cancel) = 0;
-  virtual std::string description() const = 0;  // e.g. "edit::run_pipeline on data/models"
+  virtual std::string description() const = 0;  // e.g. "edit::EditSession, models data/models"
   virtual int default_t_r() const = 0;
 };
 
-std::unique_ptr<EditBackend> make_pipeline_backend(const std::filesystem::path& models_dir);
+std::unique_ptr<EditBackend> make_session_backend(const std::filesystem::path& models_dir);
 
 }  // namespace bpc::serve

@@ -1,6 +1,6 @@
 #pragma once
 // safetensors files: the weight-file convention of the project
-// (../shared/design/architecture.md "Weight files").
+// (docs/architecture.md "Weight files").
 //
 // Layout: u64 little-endian header length N, N bytes of JSON
 //   {name: {"dtype", "shape", "data_offsets": [begin, end]}, "__metadata__": {str: str}},
@@ -67,6 +67,11 @@ class SafeTensorsFile {
   std::string kind() const;
   // metadata "config" parsed as JSON (an empty object when absent).
   const nlohmann::json& config() const { return config_; }
+  // Typed config values: `fallback` when the key is absent; InputError naming the file and
+  // the key when the value has another type (or, for ints, lies outside int's range).
+  int config_int(const std::string& key, int fallback) const;
+  std::string config_string(const std::string& key, const std::string& fallback) const;
+  std::vector<std::string> config_strings(const std::string& key) const;  // empty when absent
 
   // Tensor names in data-offset order.
   const std::vector<std::string>& names() const { return order_; }
