@@ -160,7 +160,7 @@ def export_run(run, out, weights="ema", dtype="f16", categories=("chair", "table
     it = inpaint_tensors(net)
     icfg = OrderedDict(width=cfg["width"], layers=cfg["layers"], heads=cfg["heads"], n_points=cfg["points"],
                        clip_dim=cfg["embed_dim"], trained_steps=st["step"], trained_minutes=round(st["seconds"] / 60, 1),
-                       weights=weights, source="scripts/train (procedural furniture, issue 9)",
+                       weights=weights, source="scripts/train (procedural furniture)",
                        categories=list(categories), train_config=cfg)
     for c in categories:
         p = os.path.join(out, "inpaint-e-%s.safetensors" % c)
@@ -181,7 +181,7 @@ def export_run(run, out, weights="ema", dtype="f16", categories=("chair", "table
         seg = M.PointNetSeg(len(F.PARTS[c]))
         seg.load_state_dict(s["model"])
         scfg = OrderedDict(k=len(F.PARTS[c]), category=c, parts=F.PARTS[c], trained_steps=s["step"],
-                           source="scripts/train (procedural furniture, issue 9)")
+                           source="scripts/train (procedural furniture)")
         p = os.path.join(out, "pointnet-seg-%s.safetensors" % c)
         sizes[p] = write(p, "pointnet-seg", scfg, seg_tensors(seg), dtype)
     return sizes
