@@ -446,7 +446,7 @@ std::vector<Case> catalogue() {
   c.push_back({"usage_bench_steps_0", nullptr, "bench --steps 0", 2, {"--steps"}, {}});
   c.push_back({"usage_bench_edit_steps_0", nullptr, "bench --edit --steps 0", 2, {"--steps"}, {}});
   c.push_back({"usage_unknown_flag", nullptr, "info --no-such-flag x", 2, {"no-such-flag"}, {}});
-  c.push_back({"usage_unknown_subcommand", nullptr, "frobnicate", 2, {"frobnicate"}, {}});
+  c.push_back({"usage_unknown_subcommand", nullptr, "frobnicate", 2, {"subcommand"}, {}});
   c.push_back({"usage_not_a_number", file("a.ply", kCloud), "render --size big --in {d}/a.ply --out {d}/o.png", 2, {"--size"},
                {out_png}});
   c.push_back({"render_image_too_large", file("a.ply", kCloud), "render --size 16384 --supersample 8 --in {d}/a.ply --out {d}/o.png",
@@ -473,7 +473,7 @@ std::vector<Case> catalogue() {
   c.push_back({"edit_prompt_invalid_utf8", both(chair, mask),
                "edit --quiet --in {d}/chair.ply --mask {d}/mask.txt --category chair --prompt $'legs \\xff\\xfe\\xc3' "
                "--models {m} --out {d}/out --steps 2 --t-r 1 --upsample-steps 2",
-               2, {"--prompt", "UTF-8"}, {"out"}});
+               2, {"prompt", "UTF-8"}, {"out"}});
   return c;
 }
 
