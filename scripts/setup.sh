@@ -23,6 +23,14 @@ pkgs=(
   python3-torch         # converters (scripts/convert.py) and test tools
   python3-numpy         # converters, test tools, the compressed .npz test input
   python3-onnx          # convert.py pointnet-onnx (ailia's PointNet .onnx) and its test
+  libjs-three           # three.js, inlined into the viewer pages (blendedpc view, edit --html, serve)
+  libcpp-httplib-dev    # the HTTP server of blendedpc serve (header-only)
+  chromium              # tests only: the browser tests of the viewer and the web app
+  chromium-driver       # tests only: Selenium's driver for headless Chromium
+  python3-selenium      # tests only: drives the browser tests
+  clang-14              # tests only: the libFuzzer harnesses (ctest -L fuzz, scripts/fuzz.sh)
+  libclang-rt-14-dev    # tests only: libFuzzer and the sanitizer runtimes for clang
+  ccache                # rebuilds of unchanged sources are free (scripts/test.sh uses it when present)
 )
 # The Slurm test's extras are installed by that test's own setup step.
 
