@@ -26,11 +26,6 @@ if [ ! -f "$models/inpaint-e-chair.safetensors" ]; then
        "data/models/; restore them with 'git checkout -- data/models', or set BLENDEDPC_MODELS)" >&2
   exit 1
 fi
-upsample=()
-if [ ! -f "$models/upsampler.safetensors" ]; then
-  upsample=(--no-upsample)  # the bundled demo model has none: the output is its base points
-fi
-
 # A real chair mesh: Debian's sweethome3d-furniture (CC0 BlendSwap library).
 work="$here/blendedpc-out/demo-input"
 mkdir -p "$work"
@@ -49,8 +44,10 @@ fi
 out="$here/blendedpc-out/demo-chair-shorter-legs"
 echo "demo: editing $chair with \"shorter legs\" (models: $models)"
 # --render: input/copy/masked/output PNGs and before_after.png (input | output), one scale for all
-"$bin" edit --in "$chair" --category chair --prompt "shorter legs" --models "$models" --out "$out" --render \
-  "${upsample[@]}" "$@"
+# The category comes from the file name (chair2.obj), the part from the prompt; a models folder
+# without an upsampler edits at its base resolution and says so. --html: viewer.html beside the outputs.
+"$bin" edit --in "$chair" --prompt "shorter legs" --models "$models" --out "$out" --render --html "$@"
 echo
 echo "demo: outputs in $out (before_after.png: input left, edit right)"
+echo "demo: open $out/viewer.html in a browser to turn the shape and flip between before and after"
 ls -1 "$out"

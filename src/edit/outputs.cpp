@@ -19,6 +19,7 @@
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/render/png.hpp"
 #include "blendedpc/render/render.hpp"
+#include "blendedpc/render/viewer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
 namespace bpc::edit {
@@ -176,6 +177,7 @@ std::vector<std::string> write_edit_outputs(const fs::path& out, const PreparedS
   const std::vector<int>& part_idx = oc.part_indices;
 
   check_output_dir(out, opt.overwrite);
+  if (opt.html) render::find_three_js();  // libjs-three missing: said before anything is written
   const fs::path stage = staging_folder(out);
   std::error_code ec;
   fs::remove_all(stage, ec);
@@ -300,8 +302,14 @@ std::vector<std::string> write_edit_outputs(const fs::path& out, const PreparedS
                        {"upsample", r.seconds_upsample},
                        {"total", oc.seconds_total}};
     files.push_back("metadata.json");
+    if (opt.html) files.push_back("viewer.html");
     meta["files"] = files;
     write_text_atomically(stage / "metadata.json", meta.dump(2) + "\n");
+    if (opt.html) {
+      render::ViewerOptions vo;
+      vo.title = "blendedpc: " + req.prompt;
+      render::write_viewer_html_from_folders(stage / "viewer.html", {stage}, vo);
+    }
     publish_folder(stage, out);
   } catch (...) {
     fs::remove_all(stage, ec);

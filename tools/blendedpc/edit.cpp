@@ -31,7 +31,7 @@ struct EditCliOptions {
   int transition_step = -1, obj_samples = 16384, render_size = 740, mesh_grid = 128;
   uint64_t seed = 0;
   bool no_upsample = false, upsample = false, postprocess = false, npz = false, render = false, overwrite = false;
-  bool mesh = false;
+  bool mesh = false, html = false;
   edit::EditOptions edit;
   bool precision_given = false, upsample_steps_given = false;
 };
@@ -248,6 +248,7 @@ int run_edit_cli(EditCliOptions& o, const Context& ctx) {
       wo.render_size = o.render_size;
       wo.overwrite = o.overwrite;
       wo.mesh = o.mesh;
+      wo.html = o.html;
       wo.mesh_grid = o.mesh_grid;
       wo.progress = bar.callback();
       auto files = edit::write_edit_outputs(row.out, shape, req, r, session, wo);
@@ -347,6 +348,8 @@ void register_edit(CLI::App& app, Context& ctx) {
                 "The official run_inference.py post-process: re-segment the output and snap the points outside the "
                 "part to their nearest input point");
   sub->add_flag("--npz", o->npz, "Also write Point-E-style .npz files");
+  sub->add_flag("--html", o->html,
+                "Also write viewer.html: the edit in an interactive before/after viewer (blendedpc view)");
   sub->add_flag("--mesh", o->mesh,
                 "Also write output_mesh.ply and output_mesh.obj (Point-E's SDF model, sdf.safetensors, and marching cubes)");
   sub->add_option("--mesh-grid", o->mesh_grid, "SDF samples per side of the mesh grid (upstream: 128)")

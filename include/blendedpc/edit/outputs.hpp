@@ -25,6 +25,7 @@ struct OutputOptions {
   // edited cloud (point_e/util/pc_to_mesh.py marching_cubes_mesh), in the input's frame.
   bool mesh = false;
   int mesh_grid = 128;
+  bool html = false;          // viewer.html: the interactive before/after viewer (render/viewer.hpp)
   ProgressCallback progress;  // the mesh grid's progress
 };
 
