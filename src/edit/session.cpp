@@ -522,9 +522,6 @@ EditOutcome EditSession::run(const PreparedShape& shape, const EditRequest& req,
   }
   out.result = run_edit({&base, m_->upsampler_model()}, in, eo, *src, progress, out.copy.get());
   out.result.copy_reused = copy_reused;
-  for (float v : out.result.samples)
-    if (!std::isfinite(v))
-      throw Error("edit pass", "the model produced NaN or infinite values (check the model files and --guidance)");
   if (req.postprocess) postprocess(shape, out);
   if (req.record_noise) out.noise_record = std::move(record);
   out.seconds_total = since(t0);
