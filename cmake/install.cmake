@@ -33,6 +33,8 @@ function(bpc_install_modules)
     endif()
   endforeach()
   set(BPC_PC_LIBS "${libs}")
+  # relocatable: the prefix relative to the .pc file's own folder
+  file(RELATIVE_PATH BPC_PC_UP ${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_LIBDIR}/pkgconfig ${CMAKE_INSTALL_PREFIX})
   configure_file(${PROJECT_SOURCE_DIR}/cmake/blendedpc.pc.in ${PROJECT_BINARY_DIR}/blendedpc.pc @ONLY)
   install(FILES ${PROJECT_BINARY_DIR}/blendedpc.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 endfunction()
