@@ -73,7 +73,7 @@ geometry::Mesh edit_mesh(EditSession& session, const std::vector<float>& chw, in
     throw InputError("--mesh", "the SDF model's context is " + std::to_string(n_ctx) + " points; the edit has " +
                                    std::to_string(total) + " (an upsampler makes more)");
   io::PointCloud pc = output_to_point_cloud(chw, total, true);
-  std::vector<int> idx(size_t(total));
+  std::vector<int> idx(static_cast<size_t>(total), 0);
   for (int i = 0; i < total; ++i) idx[size_t(i)] = i;
   if (total > n_ctx) idx = io::farthest_point_sample(pc.coords, n_ctx, 0);
   std::vector<float> xyz(size_t(3) * n_ctx), rgb(size_t(3) * n_ctx);
