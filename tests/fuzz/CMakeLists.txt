@@ -23,7 +23,7 @@ if(BLENDEDPC_FUZZ)
   file(GLOB io_srcs ${PROJECT_SOURCE_DIR}/src/io/*.cpp)
   add_library(bpc_fuzz_parsers STATIC ${parser_srcs} ${io_srcs})
   target_include_directories(bpc_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/include)
-  target_link_libraries(bpc_fuzz_parsers PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen ZLIB::ZLIB)
+  target_link_libraries(bpc_fuzz_parsers PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen ZLIB::ZLIB OpenSSL::Crypto)
   target_compile_options(bpc_fuzz_parsers PRIVATE ${san} -fsanitize=fuzzer-no-link)
   # The targets compiled once; each binary adds the entry point that picks its target.
   add_library(bpc_fuzz_targets OBJECT ${BPC_FUZZ_SOURCES} registry.cpp)
