@@ -16,6 +16,11 @@ function(bpc_install_modules)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/blendedpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
   set(cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/blendedpc)
   install(EXPORT blendedpcTargets NAMESPACE blendedpc:: DESTINATION ${cmake_dir})
+  if(TARGET bpc_serve)
+    set(BLENDEDPC_EXPORT_SERVE TRUE)
+  else()
+    set(BLENDEDPC_EXPORT_SERVE FALSE)
+  endif()
   configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/blendedpcConfig.cmake.in
                                 ${PROJECT_BINARY_DIR}/blendedpcConfig.cmake INSTALL_DESTINATION ${cmake_dir})
   write_basic_package_version_file(${PROJECT_BINARY_DIR}/blendedpcConfigVersion.cmake

@@ -90,7 +90,7 @@ InputShape read_input_shape(const fs::path& path, const InputReadOptions& opt) {
     meta_path = path / "metadata.json";
     file = path / "output.ply";
     if (!fs::exists(meta_path) || !fs::exists(file))
-      throw InputError(path.string(), "is a folder but not an edit's output folder (expected metadata.json and output.ply in it)");
+      throw InputError(path.string(), "is a directory, not an edit's output folder (expected metadata.json and output.ply in it)");
   } else if (fs::exists(path.parent_path() / "metadata.json", ec)) {
     meta_path = path.parent_path() / "metadata.json";
   }

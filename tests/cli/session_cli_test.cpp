@@ -57,7 +57,7 @@ TEST(SessionCli, TrSweepAndPromptsFileRunOnOneCopyPass) {
   Chair c;
   std::ofstream(c.dir / "prompts.jsonl") << "# a comment\n{\"prompt\": \"longer legs\", \"t_r\": [3, 6]}\nshorter legs\n";
   std::string out;
-  ASSERT_EQ(run_command(cmd(c, c.dir / "sweep", "--prompts " + (c.dir / "prompts.jsonl").string() + " --part leg"), &out), 0)
+  ASSERT_EQ(run_command(cmd(c, c.dir / "sweep", "--prompts " + (c.dir / "prompts.jsonl").string() + " --part leg --t-r 4"), &out), 0)
       << out;
   EXPECT_NE(out.find("3 edits, 0 failed"), std::string::npos) << out;
   EXPECT_NE(out.find("1 copy passes run, 2 reused"), std::string::npos) << out;
@@ -86,9 +86,9 @@ TEST(SessionCli, SavedCopyPassIsReusedAndRefusedWhenItsKeyDiffers) {
   EXPECT_EQ(bytes(c.dir / "a" / "output.ply"), bytes(c.dir / "b" / "output.ply"));
   EXPECT_EQ(meta(c.dir / "b")["copy_pass"]["reused"], true);
   // Another guidance scale or seed: another copy pass.
-  EXPECT_EQ(run_command(cmd(c, c.dir / "c", "--prompt legs --part leg --guidance 2 --reuse-copy " + copy.string()), &out), 2);
+  EXPECT_EQ(run_command(cmd(c, c.dir / "c", "--prompt legs --part leg --t-r 4 --guidance 2 --reuse-copy " + copy.string()), &out), 2);
   EXPECT_NE(out.find("differs in: guidance_scale"), std::string::npos) << out;
-  EXPECT_EQ(run_command(cmd(c, c.dir / "c", "--prompt legs --part leg --seed 5 --reuse-copy " + copy.string()), &out), 2);
+  EXPECT_EQ(run_command(cmd(c, c.dir / "c", "--prompt legs --part leg --t-r 4 --seed 5 --reuse-copy " + copy.string()), &out), 2);
   EXPECT_NE(out.find("noise"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(c.dir / "c"));
 }
@@ -97,7 +97,7 @@ TEST(SessionCli, ChainedEditKeepsTheFirstEditsFrameAndScale) {
   Chair c;
   std::string out;
   ASSERT_EQ(run_command(cmd(c, c.dir / "first", "--prompt 'shorter legs' --part leg --t-r 4"), &out), 0) << out;
-  ASSERT_EQ(run_command(bin() + " edit --quiet --in " + (c.dir / "first").string() + " --part leg --prompt 'thicker legs' "
+  ASSERT_EQ(run_command(bin() + " edit --quiet --in " + (c.dir / "first").string() + " --part leg --prompt 'thicker legs' --t-r 4 "
                         "--models " + tiny_models().string() + " --steps 10 --upsample-steps 6 --out " +
                         (c.dir / "second").string(), &out), 0)
       << out;
@@ -159,7 +159,7 @@ TEST(SessionCli, OutputFoldersNeverMixRuns) {
   EXPECT_TRUE(fs::exists(o / "output.ply"));
   for (auto& e : fs::directory_iterator(c.dir.path())) EXPECT_EQ(e.path().filename().string().find(".partial"), std::string::npos);
   // An --out that is a regular file.
-  EXPECT_EQ(run_command(cmd(c, c.ply, "--prompt legs --part leg"), &out), 2);
+  EXPECT_EQ(run_command(cmd(c, c.ply, "--prompt legs --part leg --t-r 4"), &out), 2);
   EXPECT_NE(out.find("is not a folder"), std::string::npos) << out;
 }
 
@@ -235,7 +235,7 @@ TEST(SessionCli, MeshFlagWritesTheEditedShapesMeshInTheInputsFrame) {
   EXPECT_TRUE(meta(c.dir / "m")["models"].contains("sdf"));
   // Without an SDF model, --mesh fails before any work and names the file.
   const fs::path nosdf = models_without(c.dir / "nosdf", {"sdf.safetensors"});
-  EXPECT_EQ(run_command(cmd(c, c.dir / "m2", "--prompt legs --part leg --mesh", nosdf), &out), 2);
+  EXPECT_EQ(run_command(cmd(c, c.dir / "m2", "--prompt legs --part leg --t-r 4 --mesh", nosdf), &out), 2);
   EXPECT_NE(out.find("sdf.safetensors"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(c.dir / "m2"));
 }
