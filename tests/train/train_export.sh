@@ -266,8 +266,9 @@ PY
 "$py" -c "import json, sys; j = json.load(open(sys.argv[1])); assert not j['cases'] and not j['summary'] \
   and set(j['segmentation']) == {'chair', 'table', 'lamp'}, j" "$tmp/eval0/eval.json"
 # The acceptance table on hand-made rows: attribute "a" passes both ways (one shape of each
-# direction overshoots: counted in "over", not a failure); "b" has 8/10 at >= 50 % one way and
-# its kept region 1e-5 worse than the COPY's the other, so it fails both.
+# direction overshoots: counted in "over", not a failure); "b" has 8/10 at >= 50 % one way and,
+# the other way, its kept region 5e-5 worse than the COPY's on every shape: the paired rule
+# mean(d) <= 2 SE(d) + 0.02 mean(COPY kept) allows 4e-5 here (no spread), so it fails both.
 "$py" - <<'PY'
 import sys, types
 sys.path.insert(0, "scripts/train")
@@ -280,7 +281,7 @@ for attr in ("a", "b"):
     for d in (-1, 1):
         for i in range(10):
             frac = 2.5 if i == 0 and attr == "a" else (0.3 if attr == "b" and d < 0 and i < 2 else 1.0)
-            kept = 0.00201 if attr == "b" and d > 0 else 0.0019
+            kept = 0.00205 if attr == "b" and d > 0 else 0.0019
             cases.append(dict(attr=attr, dir=d, cat="chair", prompt="p", src=[[0.1 * i, 0, 0]],
                               cpp=row(frac, kept, 0.002)))
 s = V.summarize(cases, "cpp", types.SimpleNamespace(attributes=["a", "b"], shapes=10))
