@@ -18,6 +18,7 @@ GROUPS = [
     ("no clang/libFuzzer", re.compile(r"clang|libfuzzer", re.I)),
     ("no PCL", re.compile(r"\bpcl\b", re.I)),
     ("no Slurm", re.compile(r"slurm", re.I)),
+    ("a kernel path this CPU lacks (AVX-512, bf16)", re.compile(r"avx-?512|bf16", re.I)),
 ]
 
 
