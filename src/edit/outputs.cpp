@@ -308,7 +308,9 @@ std::vector<std::string> write_edit_outputs(const fs::path& out, const PreparedS
     if (opt.html) {
       render::ViewerOptions vo;
       vo.title = "blendedpc: " + req.prompt;
-      render::write_viewer_html_from_folders(stage / "viewer.html", {stage}, vo);
+      render::EditView view = render::load_edit_folder(stage);
+      view.name = out.filename().empty() ? out.parent_path().filename().string() : out.filename().string();
+      render::write_viewer_html(stage / "viewer.html", {view}, vo);
     }
     publish_folder(stage, out);
   } catch (...) {
