@@ -50,15 +50,6 @@ fs::path require_model(const fs::path& dir, const std::string& name, const std::
 // Shape classifiers a models folder may hold, in the order they are tried.
 const char* const kClassifierFiles[] = {metrics::kShapeClassifierFile, "pointnet-cls-furniture.safetensors"};
 
-const char* frame_kind(InputFrame f) {
-  switch (f) {
-    case InputFrame::shapetalk_npz: return "shapetalk";
-    case InputFrame::y_up: return "y_up";
-    case InputFrame::z_up: return "z_up";
-  }
-  return "?";
-}
-
 }  // namespace
 
 // ------------------------------------------------------------------ helpers
