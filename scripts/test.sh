@@ -21,7 +21,7 @@ cmake --build "$build" -j "$jobs"
 
 # The untrusted-input suites run under ASan+UBSan: the IO and weights suites, the fuzz
 # corpus and regression replay, and the bad-input catalogue through the sanitized CLI
-# (tests/cli/bad_input_test.cpp; it builds blendedpc and make-tiny-weights in that tree).
+# (tests/cli/bad_input_catalogue.cpp; it builds blendedpc and make-tiny-weights in that tree).
 if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
   san="${build}-sanitize"
   cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" \
@@ -31,20 +31,16 @@ if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
     d="${t#test_}"; [ "$t" = test_fuzz_replay ] && d=fuzz
     if [ -d "tests/$d" ]; then san_targets+=("$t"); fi
   done
-  if [ -f tests/cli/bad_input_test.cpp ]; then san_targets+=(test_cli blendedpc make-tiny-weights); fi
+  if [ -f tests/cli/bad_input_catalogue.cpp ]; then san_targets+=(test_cli_catalogue blendedpc make-tiny-weights); fi
   if [ ${#san_targets[@]} -gt 0 ]; then
     cmake --build "$san" -j "$jobs" --target "${san_targets[@]}"
     for t in "${san_targets[@]}"; do
-      filter=""
-      case "$t" in
-        blendedpc|make-tiny-weights) continue ;;
-        test_cli) filter="--gtest_filter=BadInputCatalogue.*" ;;
-      esac
+      case "$t" in blendedpc|make-tiny-weights) continue ;; esac
       exe="$san/tests/$t"
       [ "$t" = test_fuzz_replay ] && exe="$san/tests/fuzz/$t"
-      echo "== $t under ASan+UBSan ${filter}"
+      echo "== $t under ASan+UBSan"
       ASAN_OPTIONS=detect_leaks=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-        "$exe" --gtest_brief=1 $filter || { echo "sanitizer run of $t failed" >&2; exit 1; }
+        "$exe" --gtest_brief=1 || { echo "sanitizer run of $t failed" >&2; exit 1; }
     done
   fi
 fi

@@ -47,6 +47,15 @@ endif()
 if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
   bpc_tests(cli)
 endif()
+# The bad-input catalogue is an executable of its own, so that the sanitizer tree
+# (scripts/test.sh) builds it and the CLI without the other CLI suites.
+if(TARGET blendedpc AND TARGET make-tiny-weights)
+  add_executable(test_cli_catalogue cli/bad_input_catalogue.cpp)
+  target_link_libraries(test_cli_catalogue PRIVATE bpc_weights bpc_core bpc_testing GTest::gtest GTest::gtest_main)
+  add_dependencies(test_cli_catalogue blendedpc make-tiny-weights)
+  target_compile_definitions(test_cli_catalogue PRIVATE BLENDEDPC_TEST_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(test_cli_catalogue PROPERTIES LABELS "tiny\\;cli" DISCOVERY_TIMEOUT 60)
+endif()
 
 # Fuzz targets replayed over their corpus and regression inputs (label fuzz-replay), and
 # short libFuzzer runs (label fuzz).
