@@ -14,6 +14,8 @@ __metadata__ = {"format": "blendedpc", "kind": ..., "config": "<json>"}.
                                   folder -> clip-vit-l14-text.safetensors / clip-vit-b32.safetensors
   pointnet-onnx ONNX --category C ailia's fxia22 PointNet <category>_100.onnx -> pointnet-seg-<C>.safetensors
   pointnet-cls PT                 ShapeTalk's PointNet classifier (best_model.pkl) -> pointnet-cls-shapetalk.safetensors
+  changeit3d-partseg PTH          ChangeIt3D's shape-part predictor best_seg_model_<class>.pth
+                                  -> changeit3d-partseg-<class>.safetensors
 
 Every subcommand takes --out PATH (a file, or an existing directory where the
 conventional name is used) and --dtype f32|f16|bf16. Files are written
@@ -1265,6 +1267,84 @@ def cmd_pointnet_cls(args):
 
 
 # ---------------------------------------------------------------------------------------------
+# ChangeIt3D's shape-part predictors (changeit3d models/shape_part_segmentors.py
+# load_shape_net_parts_segmentor: PointNetDenseCls(k=ShapeNetParts.n_parts[class],
+# feature_transform=False) of its vendored external_tools/part_segmentation_pytorch/pointnet/model.py,
+# load_state_dict(torch.load("best_seg_model_<class>.pth")); all_metrics.py Test-6 loads one per class)
+
+# in_out/datasets/shape_net_parts.py ShapeNetParts.n_parts and idx_to_segmentation_part_name
+# (1-based upstream; written here in label order 0..k-1, None and unnamed slots as "").
+CHANGEIT3D_PARTS = OrderedDict([
+    ("airplane", ["body", "wings", "rudder", "engines"]), ("bag", ["handle", "body"]), ("cap", ["crown", "visor"]),
+    ("car", ["", "", "", ""]), ("chair", ["back", "seat", "leg", "arm"]), ("earphone", ["", "", ""]),
+    ("guitar", ["headstock", "neck", "body"]), ("knife", ["blade", "handle"]),
+    ("lamp", ["floor-base", "shade", "canopy", "body"]), ("laptop", ["", ""]), ("motorbike", [""] * 6),
+    ("mug", ["handle", "body"]), ("pistol", ["", "", ""]), ("rocket", ["", "", ""]),
+    ("skateboard", ["wheels", "deck", "truck"]), ("table", ["top", "leg", ""])])
+
+
+def fxia22_expected(k):
+    e = OrderedDict()
+    for name, typ, cin, cout in fxia22_layers(k):
+        if typ == "bn":
+            for s in ("weight", "bias", "running_mean", "running_var"):
+                e["%s.%s" % (name, s)] = (cin,)
+        else:
+            e[name + ".weight"] = (cout, cin, 1) if typ == "conv" else (cout, cin)
+            e[name + ".bias"] = (cout,)
+    return e
+
+
+def changeit3d_class_of(path):
+    m = re.search(r"best_seg_model_([a-z]+)\.pth?$", os.path.basename(path))
+    return m.group(1) if m else None
+
+
+def cmd_changeit3d_partseg(args):
+    where = args.pth
+    shape_class = args.shape_class or changeit3d_class_of(where)
+    if not shape_class:
+        raise ConvertError("%s: give --class (the file name is not best_seg_model_<class>.pth)" % where)
+    if shape_class not in CHANGEIT3D_PARTS:
+        raise ConvertError("%s: '%s' is not one of ChangeIt3D's part-predictor classes (%s)"
+                           % (where, shape_class, ", ".join(CHANGEIT3D_PARTS)))
+    obj = torch_load(where)
+    sd = module_state_dict(obj)
+    if sd is None and isinstance(obj, dict):
+        for key in ("model_state_dict", "state_dict", "model"):
+            if key in obj and isinstance(obj[key], dict):
+                sd = obj[key]
+                break
+        if sd is None and looks_like_state_dict(obj):
+            sd = obj
+    if sd is None:
+        raise ConvertError("%s: not a state dict (ChangeIt3D saves PointNetDenseCls.state_dict())" % where)
+    sd = OrderedDict((k[len("module."):] if k.startswith("module.") else k, v) for k, v in sd.items())
+    if "feat.stn.conv1.weight" not in sd or "conv4.weight" not in sd:
+        if "decoder.7.weight" in sd:
+            raise ConvertError("%s: this is the ShapeTalk shape classifier (use pointnet-cls)" % where)
+        raise ConvertError("%s: no feat.stn.conv1 / conv4: not a PointNetDenseCls state dict" % where)
+    if any(k.startswith("feat.fstn.") for k in sd):
+        raise ConvertError("%s: has a feature transform (feat.fstn): ChangeIt3D loads feature_transform=False" % where)
+    sd = to_numpy_state(OrderedDict((k, v) for k, v in sd.items() if not k.endswith("num_batches_tracked")), where)
+    k = dim(sd, "conv4.weight", 0, where, "PointNetDenseCls")
+    parts = CHANGEIT3D_PARTS[shape_class]
+    if k != len(parts):
+        raise ConvertError("%s: conv4 has %d part labels but ChangeIt3D's %s predictor has %d (ShapeNetParts.n_parts)"
+                           % (where, k, shape_class, len(parts)))
+    tensors, extras = check_expected(sd, fxia22_expected(k), where, "PointNetDenseCls")
+    if extras:
+        raise ConvertError("%s: unexpected tensors for PointNetDenseCls(feature_transform=False): %s"
+                           % (where, ", ".join(extras[:8])))
+    # No "category" key: these are ChangeIt3D's label orders, not BlendedPC's segmenter tables.
+    config = OrderedDict([("k", k), ("shape_class", shape_class), ("parts", parts),
+                          ("part_order", "changeit3d idx_to_segmentation_part_name - 1"),
+                          ("input", "swap axes (x, z, y), then center_in_unit_sphere"),
+                          ("source", os.path.basename(where))])
+    return "pointnet-seg", config, tensors, "changeit3d-partseg-%s.safetensors" % shape_class
+
+
+# ---------------------------------------------------------------------------------------------
 
 def output_path(out, default_name):
     if out is None:
@@ -1334,9 +1414,16 @@ def main(argv=None):
     common(p)
     p.set_defaults(func=cmd_pointnet_cls)
 
+    p = sub.add_parser("changeit3d-partseg", help="ChangeIt3D's part predictor best_seg_model_<class>.pth")
+    p.add_argument("pth")
+    p.add_argument("--class", dest="shape_class", help="shape class (default: from the file name)")
+    common(p)
+    p.set_defaults(func=cmd_changeit3d_partseg)
+
     args = ap.parse_args(argv)
     try:
-        src = getattr(args, "ckpt", None) or getattr(args, "pt", None) or getattr(args, "src", None) or args.onnx
+        src = getattr(args, "ckpt", None) or getattr(args, "pt", None) or getattr(args, "src", None) \
+            or getattr(args, "pth", None) or args.onnx
         if not os.path.exists(src):
             raise ConvertError("%s: no such file or folder" % src)
         kind, config, tensors, default_name = args.func(args)

@@ -4,7 +4,8 @@
 #
 # Usage: scripts/get-models.sh [--models DIR] [--categories "chair table lamp"]
 #                              [--downloads DIR] [--from-dir DIR] [--no-metrics]
-#                              [--shapetalk-classifier DIR] [--blendedpc PATH] [--keep-downloads] [--skip-sha256]
+#                              [--shapetalk-classifier DIR] [--changeit3d-part-predictors DIR]
+#                              [--blendedpc PATH] [--keep-downloads] [--skip-sha256]
 #
 #   --models DIR        where the converted files go (default: $BLENDEDPC_MODELS, else data/models)
 #   --categories LIST   BPCDiff categories (any of: airplane cap chair guitar knife lamp skateboard
@@ -15,6 +16,9 @@
 #   --no-metrics        skip the evaluation models (CLIP ViT-B/32, ShapeTalk classifier)
 #   --shapetalk-classifier DIR  a folder with ChangeIt3D's best_model.pkl (+ class_name_to_idx.pkl);
 #                       ShapeTalk's files are distributed under its terms of use, not downloaded here
+#   --changeit3d-part-predictors DIR  a folder with ChangeIt3D's best_seg_model_<class>.pth
+#                       (its pretrained/part_predictors/shapenet_core_based/), for eval's ChangeIt3D l-GD;
+#                       each becomes changeit3d-partseg-<class>.safetensors (ShapeTalk terms, not downloaded)
 #   --blendedpc PATH    the blendedpc CLI used for 'blendedpc info' (default: on PATH, else build/)
 #   --keep-downloads    keep the originals (default: delete DIR/.downloads once all converted)
 #   --skip-sha256       do not check the published sha256 sums (for re-saved or test files)
@@ -32,6 +36,7 @@ downloads=""
 from_dir=""
 metrics=1
 clf_dir=""
+partseg_dir=""
 bpc=""
 keep=0
 verify=1
@@ -43,6 +48,7 @@ while [ $# -gt 0 ]; do
     --from-dir) from_dir="$2"; shift 2 ;;
     --no-metrics) metrics=0; shift ;;
     --shapetalk-classifier) clf_dir="$2"; shift 2 ;;
+    --changeit3d-part-predictors) partseg_dir="$2"; shift 2 ;;
     --blendedpc) bpc="$2"; shift 2 ;;
     --keep-downloads) keep=1; shift ;;
     --skip-sha256) verify=0; shift ;;
@@ -176,6 +182,20 @@ if [ "$metrics" = 1 ]; then
     log "  pretrained/pc_classifiers/rs_2022/all_shapetalk_classes/ under the ShapeTalk terms and"
     log "  rerun with --shapetalk-classifier DIR"
   fi
+fi
+# ChangeIt3D's part predictors (all_metrics.py Test-6 l-GD): any best_seg_model_<class>.pth in the folder.
+if [ -n "$partseg_dir" ]; then
+  if [ ! -d "$partseg_dir" ]; then log "--changeit3d-part-predictors $partseg_dir: not a folder"; exit 2; fi
+  n_partseg=0
+  for f in "$partseg_dir"/best_seg_model_*.pth; do
+    [ -f "$f" ] || continue
+    c="$(basename "$f" .pth)"
+    c="${c#best_seg_model_}"
+    n_partseg=$((n_partseg + 1))
+    step "$models/changeit3d-partseg-$c.safetensors" \
+      convert changeit3d-partseg "$f" --out "$models/changeit3d-partseg-$c.safetensors"
+  done
+  if [ "$n_partseg" = 0 ]; then log "no best_seg_model_<class>.pth in $partseg_dir"; failed=1; fi
 fi
 
 # ---- check every file with the CLI ------------------------------------------------------------

@@ -55,9 +55,13 @@ def main():
     torch.onnx.export(seg, torch.randn(1, 3, 50), os.path.join(src, "chair_100.onnx"), opset_version=11,
                       input_names=["point"], output_names=["pred", "trans"], dynamic_axes={"point": {2: "n"}})
     torch.save(models.randomize(models.PointcloudClassifier(30), 5).eval(), os.path.join(src, "best_model.pkl"))
+    partseg = os.path.join(src, "part_predictors")
+    os.makedirs(partseg)
+    torch.save(seg.state_dict(), os.path.join(partseg, "best_seg_model_chair.pth"))
 
     cmd = ["bash", os.path.join(testlib.ROOT, "scripts", "get-models.sh"), "--from-dir", src, "--models", out,
-           "--categories", "chair", "--skip-sha256"]
+           "--categories", "chair", "--skip-sha256",
+           "--changeit3d-part-predictors", partseg]
     have_cli = bool(args.blendedpc) and os.path.exists(args.blendedpc)
     if have_cli:
         cmd += ["--blendedpc", args.blendedpc]
@@ -67,7 +71,8 @@ def main():
     want = {"inpaint-e-chair.safetensors": "inpaint-e", "pointnet-seg-chair.safetensors": "pointnet-seg",
             "upsampler.safetensors": "upsampler", "clip-vit-l14-text.safetensors": "clip-text",
             "pointe-base40m-textvec.safetensors": "pointe-base", "sdf.safetensors": "pointe-sdf",
-            "clip-vit-b32.safetensors": "clip", "pointnet-cls-shapetalk.safetensors": "pointnet-cls"}
+            "clip-vit-b32.safetensors": "clip", "pointnet-cls-shapetalk.safetensors": "pointnet-cls",
+            "changeit3d-partseg-chair.safetensors": "pointnet-seg"}
     ck.equal("models directory", sorted(os.listdir(out)), sorted(want))
     for f, kind in want.items():
         if os.path.exists(os.path.join(out, f)):
