@@ -14,6 +14,7 @@
 #include "blendedpc/eval/row_metrics.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
+#include "blendedpc/metrics/sampling.hpp"
 #include "blendedpc/segment/parts.hpp"
 
 namespace bpc::eval {
@@ -56,6 +57,7 @@ Json run_config(const EvalOptions& opt) {
   c["prompt_column"] = opt.prompt_column;
   c["shard"] = opt.shard.str();
   c["limit"] = opt.limit;
+  if (opt.sample >= 0) c["sample"] = {{"rows", opt.sample}, {"seed", opt.sample_seed}};
   c["models"] = absolute_str(opt.edit.models_dir);
   const auto& e = opt.edit.edit;
   c["edit"] = {{"steps", e.steps},
@@ -76,6 +78,12 @@ std::vector<PlannedRow> plan_rows(const EvalOptions& opt, int64_t* selected) {
   if (opt.csv_files.empty()) throw InputError("--csv", "give at least one ShapeTalk CSV");
   std::vector<ShapeTalkRow> rows = select_rows(opt.csv_files, opt.selection, opt.prompt_column);
   if (selected) *selected = int64_t(rows.size());
+  if (opt.sample >= 0) {
+    std::vector<ShapeTalkRow> picked;
+    for (int64_t i : sample_row_positions(int64_t(rows.size()), opt.sample, opt.sample_seed))
+      picked.push_back(rows[size_t(i)]);
+    rows = std::move(picked);
+  }
   if (opt.limit >= 0 && int64_t(rows.size()) > opt.limit) rows.resize(size_t(opt.limit));
   std::vector<PlannedRow> out;
   std::set<std::string> ids;
@@ -86,6 +94,15 @@ std::vector<PlannedRow> plan_rows(const EvalOptions& opt, int64_t* selected) {
     if (in_shard(int64_t(i), opt.shard)) out.push_back({int64_t(i), std::move(rows[i])});
   }
   return out;
+}
+
+std::vector<int64_t> sample_row_positions(int64_t rows, int64_t n, uint32_t seed) {
+  if (n < 0) throw InputError("--sample", "must be at least 0");
+  if (rows == 0) return {};
+  // pandas sample(n) draws random_state.choice(len, size=n, replace=False); asking for
+  // more rows than there are is an error there, all rows (shuffled) here.
+  metrics::NumpyRandomState rs(seed);
+  return rs.choice(rows, std::min(n, rows), false);
 }
 
 EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progress,
@@ -182,6 +199,7 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
     j["csv_part"] = cp.part;
     j["csv_part_column"] = cp.column;
     j["shard"] = opt.shard.str();
+    if (opt.sample >= 0) j["sample"] = {{"rows", opt.sample}, {"seed", opt.sample_seed}};
     std::string stage = "input";
     Json seconds;
     try {

@@ -6,7 +6,10 @@
 #include <map>
 #include <set>
 
+#include <algorithm>
+
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/render/png.hpp"
 #include "blendedpc/eval/row_metrics.hpp"
 #include "blendedpc/metrics/fpd.hpp"
 
@@ -112,6 +115,92 @@ std::vector<Line> lines_for(const std::string& set_name, const std::vector<const
   return out;
 }
 
+const Line* find_line(const std::vector<Line>& lines, const std::string& set, const std::string& cls) {
+  for (auto& l : lines)
+    if (l.set == set && l.cls == cls) return &l;
+  return nullptr;
+}
+
+std::string md_cell(const Line* l, const std::string& m) {
+  if (!l) return "-";
+  auto it = l->cells.find(m);
+  std::string v = it == l->cells.end() ? "" : fmt(it->second.value, md_format(m));
+  return v.empty() ? "-" : v;
+}
+
+std::string csv_cell(const Line* l, const std::string& m) {
+  if (!l) return "";
+  auto it = l->cells.find(m);
+  return it == l->cells.end() ? "" : fmt(it->second.value, "%.10g");
+}
+
+int cell_n(const Line* l, const std::string& m) {
+  if (!l) return 0;
+  auto it = l->cells.find(m);
+  return it == l->cells.end() ? 0 : it->second.n;
+}
+
+const std::vector<std::string>& block_metrics() {
+  static const std::vector<std::string> v = {"gd", "cd", "fpd", "lgd", "lgd_changeit3d"};
+  return v;
+}
+
+double quantile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  const double pos = q * double(v.size() - 1);
+  const size_t i = size_t(pos);
+  const double f = pos - double(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+// Per class one panel (rows of dots for gd, lgd, lgd_changeit3d); layout in report.hpp.
+render::Image distribution_plot(const std::vector<const Json*>& rows, const std::vector<std::string>& classes) {
+  static const std::vector<std::string> ms = {"gd", "lgd", "lgd_changeit3d"};
+  static const uint8_t colour[3][3] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44}};
+  const int width = 640, lane = 22, pad = 10, panel = int(ms.size()) * lane + 2 * pad;
+  double vmax = 0;
+  std::map<std::string, std::map<std::string, std::vector<double>>> vals;
+  for (auto* r : rows) {
+    if (r->value("status", "") != "ok" || !r->contains("metrics")) continue;
+    for (auto& m : ms)
+      if ((*r)["metrics"].contains(m) && (*r)["metrics"][m].is_number()) {
+        const double v = (*r)["metrics"][m].get<double>();
+        if (!std::isfinite(v)) continue;
+        vals[r->value("class", "")][m].push_back(v);
+        vmax = std::max(vmax, v);
+      }
+  }
+  if (vmax <= 0) vmax = 1;
+  const int n_panels = std::max<int>(1, int(classes.size()));
+  render::Image img(width, n_panels * panel + pad, 255);
+  auto put = [&](int x, int y, const uint8_t* c) {
+    if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
+    std::copy(c, c + 3, img.pixel(x, y));
+  };
+  const uint8_t grey[3] = {200, 200, 200}, dark[3] = {60, 60, 60};
+  const int x0 = pad, x1 = width - pad;
+  auto xpos = [&](double v) { return x0 + int(std::lround(v / vmax * double(x1 - x0))); };
+  for (int p = 0; p < int(classes.size()); ++p) {
+    const int top = pad + p * panel;
+    for (int x = x0; x <= x1; ++x) put(x, top + panel - pad / 2, grey);  // panel separator / axis
+    for (int k = 0; k < int(ms.size()); ++k) {
+      const int yc = top + pad + k * lane + lane / 2;
+      auto it = vals[classes[size_t(p)]].find(ms[size_t(k)]);
+      if (it == vals[classes[size_t(p)]].end() || it->second.empty()) continue;
+      const auto& v = it->second;
+      const int q1 = xpos(quantile(v, 0.25)), q3 = xpos(quantile(v, 0.75)), med = xpos(quantile(v, 0.5));
+      for (int x = q1; x <= q3; ++x)
+        for (int dy = -1; dy <= 1; ++dy) put(x, yc + 7 + dy, grey);
+      for (int dy = -9; dy <= 9; ++dy) put(med, yc + dy, dark);
+      for (double x : v)
+        for (int dx = -2; dx <= 2; ++dx)
+          for (int dy = -2; dy <= 2; ++dy)
+            if (dx * dx + dy * dy <= 5) put(xpos(x) + dx, yc + dy, colour[k]);
+    }
+  }
+  return img;
+}
+
 }  // namespace
 
 Report make_report(const std::vector<Json>& rows) {
@@ -160,6 +249,88 @@ Report make_report(const std::vector<Json>& rows) {
   for (auto* r : all) failed += r->value("status", "") != "ok";
   if (failed) md += "\n" + std::to_string(failed) + " rows failed; see failures.csv.\n";
 
+  // Table 1 (BlendedPC's layout).
+  std::set<std::string> class_set;
+  for (auto* r : all) class_set.insert(r->value("class", ""));
+  std::vector<std::string> groups(class_set.begin(), class_set.end());
+  groups.push_back("overall");
+  const std::vector<std::string>& bm = block_metrics();
+  {
+    md += "\n## Table 1\n\n";
+    md += "l-ShapeTalk: the rows whose CSV names the edited part; ShapeTalk: every evaluated row. "
+          "CLIP over the l-ShapeTalk rows. GD, l-GD x 1000. Each column's protocol is listed below.\n\n";
+    md += "| class | l-ShapeTalk rows |";
+    for (auto& m : bm) md += " " + metric_heading(m) + " |";
+    md += " CLIP-Sim | CLIP-Dir | ShapeTalk rows |";
+    for (auto& m : bm) md += " " + metric_heading(m) + " |";
+    md += "\n|---|---:|";
+    for (size_t i = 0; i < 2 * bm.size() + 3; ++i) md += "---:|";
+    md += "\n";
+    std::string& t = rep.table1_csv;
+    t = "class,l_shapetalk_rows";
+    for (auto& m : bm) t += ",l_shapetalk_" + m;
+    t += ",clip_sim,clip_dir,shapetalk_rows";
+    for (auto& m : bm) t += ",shapetalk_" + m;
+    t += "\n";
+    for (auto& g : groups) {
+      const Line* ll = find_line(lines, "l-ShapeTalk", g);
+      const Line* la = find_line(lines, "ShapeTalk", g);
+      const int nl = ll ? ll->ok : 0, na = la ? la->ok : 0;
+      md += "| " + g + " | " + std::to_string(nl) + " |";
+      t += csv_quote(g) + "," + std::to_string(nl);
+      for (auto& m : bm) {
+        md += " " + md_cell(ll, m) + " |";
+        t += "," + csv_cell(ll, m);
+      }
+      md += " " + md_cell(ll, "clip_sim") + " | " + md_cell(ll, "clip_dir") + " | " + std::to_string(na) + " |";
+      t += "," + csv_cell(ll, "clip_sim") + "," + csv_cell(ll, "clip_dir") + "," + std::to_string(na);
+      for (auto& m : bm) {
+        md += " " + md_cell(la, m) + " |";
+        t += "," + csv_cell(la, m);
+      }
+      md += "\n";
+      t += "\n";
+    }
+    // Both l-GD forms with the rows each counted (the supplementary comparison).
+    md += "\n## l-GD: ours vs ChangeIt3D's script\n\n";
+    md += "| set | class | ok rows | l-GD (ours) | rows | l-GD (ChangeIt3D script) | rows | GD (ChangeIt3D protocol) |\n"
+          "|---|---|---:|---:|---:|---:|---:|---:|\n";
+    for (auto& set : {std::string("l-ShapeTalk"), std::string("ShapeTalk")})
+      for (auto& g : groups) {
+        const Line* l = find_line(lines, set, g);
+        if (!l) continue;
+        md += "| " + set + " | " + g + " | " + std::to_string(l->ok) + " | " + md_cell(l, "lgd") + " | " +
+              std::to_string(cell_n(l, "lgd")) + " | " + md_cell(l, "lgd_changeit3d") + " | " +
+              std::to_string(cell_n(l, "lgd_changeit3d")) + " | " + md_cell(l, "gd_changeit3d") + " |\n";
+      }
+    md += "\nChangeIt3D's script averages its l-GD over the rows it does not ignore, per class, and weights "
+          "the classes by those rows; the mean over those rows here is the same number before its rounding.\n";
+  }
+  md += "\n## Protocols\n\n";
+  for (auto& m : names) md += "- " + metric_heading(m) + ": " + metric_protocol(m) + "\n";
+  md += "- FPD: a per-class set metric over the fc2 features of the BlendedPC-protocol clouds; overall weighted by class size\n";
+  if (!all.empty() && all.front()->contains("sample")) {
+    const Json& smp = (*all.front())["sample"];
+    md += "\nRows: a seeded random sample of " + smp.value("rows", Json()).dump() + " selected rows (seed " +
+          smp.value("seed", Json()).dump() + "; ChangeIt3D's --sub_sample_dataset rule).\n";
+  }
+  md += "\nThese numbers come from the models in the run's models folder; with the bundled demo or tiny models "
+        "they are not the paper's.\n";
+  {
+    std::map<std::string, int> why;
+    for (auto* r : all)
+      if (r->value("status", "") != "ok") {
+        std::string e = r->value("error", "");
+        // One reason per kind: the file name part of "<file>: <what>" varies per row.
+        if (auto c = e.find(": "); c != std::string::npos && e.rfind("/", c) != std::string::npos) e = "<file>" + e.substr(c);
+        why[r->value("stage", "") + ": " + e]++;
+      }
+    if (!why.empty()) {
+      md += "\nFailed rows per reason:\n";
+      for (auto& [w, n] : why) md += "- " + std::to_string(n) + " rows, " + w + "\n";
+    }
+  }
+
   // CSV
   std::string& csv = rep.csv;
   csv += "set,class,rows,ok,failed";
@@ -196,6 +367,43 @@ Report make_report(const std::vector<Json>& rows) {
   }
   rep.cost_csv = "stage,mean_seconds_per_row,rows\n";
   for (auto& [k, v] : cost) rep.cost_csv += k + "," + fmt(v.first / v.second, "%.6f") + "," + std::to_string(v.second) + "\n";
+  // JSON: every line of both tables, the protocols, the skip and failure counts.
+  {
+    Json& j = rep.json;
+    j["rows"] = all.size();
+    j["l_shapetalk_rows"] = local.size();
+    if (!all.empty() && all.front()->contains("sample")) j["sample"] = (*all.front())["sample"];
+    Json ls = Json::array();
+    for (auto& l : lines) {
+      Json o;
+      o["set"] = l.set;
+      o["class"] = l.cls;
+      o["rows"] = l.rows;
+      o["ok"] = l.ok;
+      o["failed"] = l.failed;
+      Json m = Json::object();
+      for (auto& name : names) {
+        auto it = l.cells.find(name);
+        if (it == l.cells.end() || !std::isfinite(it->second.value)) continue;
+        m[name] = {{"mean", it->second.value}, {"rows", it->second.n}};
+      }
+      o["metrics"] = m;
+      ls.push_back(o);
+    }
+    j["lines"] = ls;
+    Json pr = Json::object();
+    for (auto& name : names) pr[name] = metric_protocol(name);
+    j["protocol"] = pr;
+    Json sk = Json::object();
+    for (auto& [m, reasons] : skipped)
+      for (auto& [why, n] : reasons) sk[m][why] = n;
+    j["skipped"] = sk;
+    j["failed"] = failed;
+  }
+  {
+    std::vector<std::string> cls(class_set.begin(), class_set.end());
+    rep.plot = distribution_plot(all, cls);
+  }
   return rep;
 }
 
@@ -205,6 +413,9 @@ void write_report(const std::filesystem::path& dir, const Report& report) {
   write_text_atomically(dir / "report.csv", report.csv);
   write_text_atomically(dir / "failures.csv", report.failures_csv);
   write_text_atomically(dir / "cost.csv", report.cost_csv);
+  write_text_atomically(dir / "table1.csv", report.table1_csv);
+  write_text_atomically(dir / "report.json", report.json.dump(2) + "\n");
+  if (!report.plot.empty()) render::write_png(dir / "lgd-distribution.png", report.plot);
 }
 
 }  // namespace bpc::eval

@@ -58,6 +58,7 @@ std::vector<ShapeTalkRow> rows_of_table(const segment::CsvTable& t, const std::s
     row.csv_row = static_cast<int64_t>(r);
     row.source_uid = trim(t.rows[r][c_uid]);
     row.source_class = trim(t.rows[r][c_class]);
+    row.target_class = trim(cell_or_empty(t, r, "target_object_class"));
     row.prompt = t.rows[r][c_prompt];
     row.split = trim(cell_or_empty(t, r, split_column));
     row.utterance = cell_or_empty(t, r, "utterance");
@@ -89,8 +90,9 @@ std::vector<ShapeTalkRow> select_rows(const std::vector<fs::path>& files, const 
     std::vector<ShapeTalkRow> rows = rows_of_table(t, f.filename().string(), prompt_column, sel.split_column);
     for (size_t r = 0; r < rows.size(); ++r) {
       if (!sel.split.empty() && rows[r].split != sel.split) continue;
-      if (!sel.classes.empty() &&
-          std::find(sel.classes.begin(), sel.classes.end(), rows[r].source_class) == sel.classes.end())
+      // changeit3d_net.py prepare_input_data: restrict_shape_class tests target_object_class.
+      const std::string& cls = rows[r].target_class.empty() ? rows[r].source_class : rows[r].target_class;
+      if (!sel.classes.empty() && std::find(sel.classes.begin(), sel.classes.end(), cls) == sel.classes.end())
         continue;
       out.push_back(std::move(rows[r]));
     }

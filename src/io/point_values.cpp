@@ -61,4 +61,9 @@ std::vector<int64_t> read_point_ints(const std::filesystem::path& path, const st
   return parse_point_ints(read_file_text(path), path.string(), what, range);
 }
 
+std::vector<uint8_t> read_point_mask(const std::filesystem::path& path) {
+  const std::vector<int64_t> v = read_point_ints(path, "0/1 mask value (1 = in the edited part)", {0, 1});
+  return std::vector<uint8_t>(v.begin(), v.end());
+}
+
 }  // namespace bpc::io

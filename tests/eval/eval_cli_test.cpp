@@ -26,6 +26,8 @@
 #include "blendedpc/eval/shapetalk.hpp"
 #include "blendedpc/metrics/clip_vision.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/render/png.hpp"
+#include "blendedpc/segment/pointnet.hpp"
 #include "blendedpc/text/tiny_clip.hpp"
 #include "testing/testing.hpp"
 
@@ -68,6 +70,9 @@ const fs::path& tiny_models() {
     bpc::metrics::tiny_clip_vision_weights(vc, 12).write(d / "clip-vit-b32-vision.safetensors");
     std::string merges = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), 128);
     bpc::text::tiny_clip_text_weights(32, 1, 2, vc.embed_dim, merges, 13).write(d / "clip-vit-b32-text.safetensors");
+    // ChangeIt3D's part predictors in its label orders (ShapeNetParts.n_parts: chair 4, table 3, lamp 4).
+    for (auto [cls, k] : {std::pair<const char*, int>{"chair", 4}, {"table", 3}, {"lamp", 4}})
+      bpc::segment::tiny_pointnet_seg_weights(k, 14, "").write(d / ("changeit3d-partseg-" + std::string(cls) + ".safetensors"));
     return d;
   }();
   return dir;
@@ -238,7 +243,11 @@ TEST(EvalCli, RealRowsWithTheThreeFixtureShapesGiveAReportAndAbsentShapesFailCle
     ++ok;
     EXPECT_TRUE(fs::exists(d / "run/edits" / id / "output.ply")) << id;
     for (const char* m : {"gd", "lgd", "cd", "clip_sim", "clip_dir"}) EXPECT_TRUE(j["metrics"].contains(m)) << m << " " << j.dump();
-    EXPECT_TRUE(j["skipped"].contains("lgd_changeit3d")) << j.dump();
+    // ChangeIt3D's l-GD: a value, or one of its ignore rules (v0 chair prompts say "legs", not in its list).
+    EXPECT_TRUE(j["metrics"].contains("lgd_changeit3d") ||
+                j["skipped"].value("lgd_changeit3d", "").rfind("ChangeIt3D ignores the row", 0) == 0)
+        << j.dump();
+    EXPECT_TRUE(j["metrics"].contains("gd_changeit3d")) << j.dump();
     EXPECT_EQ(j["fpd_features"]["source"].size(), 256u);
     EXPECT_GE(j["metrics"]["gd"].get<double>(), 0.0);
     EXPECT_GE(j["metrics"]["lgd"].get<double>(), 0.0);
@@ -261,6 +270,23 @@ TEST(EvalCli, RealRowsWithTheThreeFixtureShapesGiveAReportAndAbsentShapesFailCle
             std::string::npos)
       << rep;
   EXPECT_NE(rep.find("| l-ShapeTalk | overall | 50 |"), std::string::npos) << rep;
+  // Table 1: one line per class and overall, the l-ShapeTalk and ShapeTalk blocks with ok-row counts.
+  const std::string t1 = bpc::read_file_text(d / "report/table1.csv");
+  EXPECT_EQ(t1.substr(0, t1.find('\n')),
+            "class,l_shapetalk_rows,l_shapetalk_gd,l_shapetalk_cd,l_shapetalk_fpd,l_shapetalk_lgd,"
+            "l_shapetalk_lgd_changeit3d,clip_sim,clip_dir,shapetalk_rows,shapetalk_gd,shapetalk_cd,shapetalk_fpd,"
+            "shapetalk_lgd,shapetalk_lgd_changeit3d");
+  auto t1_cells = csv_cells(t1);
+  ASSERT_EQ(t1_cells.size(), 5u) << t1;  // header, chair, lamp, table, overall
+  EXPECT_EQ(t1_cells[4][0], "overall");
+  EXPECT_EQ(t1_cells[4][9], std::to_string(ok)) << t1;
+  EXPECT_FALSE(t1_cells[4][2].empty()) << "overall l-ShapeTalk GD";
+  const auto rj = nlohmann::json::parse(bpc::read_file_text(d / "report/report.json"));
+  EXPECT_EQ(rj["rows"], 52);
+  EXPECT_EQ(rj["protocol"]["lgd_changeit3d"].get<std::string>().rfind("ChangeIt3D", 0), 0u);
+  const bpc::render::Image plot = bpc::render::read_png(d / "report/lgd-distribution.png");
+  EXPECT_EQ(plot.width, 640);
+  EXPECT_EQ(plot.height, 3 * 86 + 10);
   std::printf("%s\n", bpc::read_file_text(d / "report/report.md").c_str());
   std::printf("%s\n", bpc::read_file_text(d / "report/cost.csv").c_str());
 }
@@ -347,4 +373,33 @@ TEST(EvalCli, ResumingWithOtherOptionsIsRefused) {
   int rc = run_command(eval_cmd(ref.csvs, ref.shapetalk, ref.run, ref_args() + " --seed 5"), &out);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("other options (edit)"), std::string::npos) << out;
+}
+
+// --sample N: ChangeIt3D's --sub_sample_dataset rule (np.random.seed(S); DataFrame.sample(N)),
+// recorded in every row and in the run's configuration; no shape is present, so every
+// row fails at its input quickly and only the choice of rows is tested.
+TEST(EvalCli, SampleTakesTheSeededRowsInTheOrderDrawn) {
+  BPC_REQUIRE_DIR(csv_dir());
+  bpc::testing::ScratchDir d("eval-sample");
+  fs::create_directories(d / "empty");
+  std::string out;
+  const int rc = run_command(eval_cmd(real_csvs(), d / "empty", d / "run", "--sample 3 --sample-seed 2022"), &out);
+  EXPECT_EQ(rc, 1) << out;
+  const auto selected = select_rows(real_csvs(), RowSelection{});
+  ASSERT_EQ(selected.size(), 52u);
+  const auto res = lines(d / "run");
+  ASSERT_EQ(res.size(), 3u) << out;
+  // numpy: np.random.seed(2022); np.random.choice(52, 3, replace=False) -> [51, 38, 43].
+  const std::vector<size_t> want = {51, 38, 43};
+  std::set<std::string> got_ids, want_ids;
+  for (auto& j : res) {
+    got_ids.insert(j["row_id"].get<std::string>());
+    EXPECT_EQ(j["sample"]["seed"], 2022) << j.dump();
+  }
+  for (size_t i : want) want_ids.insert(selected[i].row_id);
+  EXPECT_EQ(got_ids, want_ids);
+  const auto cfg = nlohmann::json::parse(bpc::read_file_text(d / "run/eval-run.json"));
+  EXPECT_EQ(cfg["sample"]["rows"], 3);
+  // Another seed is another folder's run: refused here.
+  EXPECT_EQ(run_command(eval_cmd(real_csvs(), d / "empty", d / "run", "--sample 3 --sample-seed 7"), &out), 2) << out;
 }

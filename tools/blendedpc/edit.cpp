@@ -196,7 +196,10 @@ int run_edit_cli(EditCliOptions& o, const Context& ctx) {
   ro.seed = o.seed;
   const edit::InputShape input = edit::read_input_shape(o.input, ro);
   std::optional<std::vector<int64_t>> mask, labels;
-  if (!o.mask.empty()) mask = io::read_point_ints(o.mask, "0/1 mask value");
+  if (!o.mask.empty()) {
+    const std::vector<uint8_t> m = io::read_point_mask(o.mask);  // the reader of metrics --mask
+    mask.emplace(m.begin(), m.end());
+  }
   if (!o.labels.empty()) labels = io::read_point_ints(o.labels, "part label");
 
   ProgressBar bar(ctx.progress());

@@ -26,6 +26,7 @@ struct EvalCliOptions {
   std::string models;
   std::string mode = "blend";
   int transition_step = -1;
+  int64_t sample_seed = -1;
   bool no_upsample = false;
 };
 
@@ -59,6 +60,8 @@ int run_eval_cli(EvalCliOptions& o, const Context& ctx) {
       if (!c.empty()) e.selection.classes.push_back(c);
   }
   e.shard = eval::parse_shard(o.shard);
+  if (o.sample_seed > 0xffffffffll) throw InputError("--sample-seed", "must be below 2^32 (numpy's legacy seed)");
+  e.sample_seed = uint32_t(o.sample_seed >= 0 ? uint64_t(o.sample_seed) : (e.edit.seed & 0xffffffffull));
   e.edit.models_dir = models_dir(o.models);
   e.edit.edit.mode = edit::parse_mode(o.mode);
   if (o.transition_step >= 0) e.edit.edit.t_r = e.edit.edit.steps - o.transition_step;
@@ -109,10 +112,13 @@ void register_eval(CLI::App& app, Context& ctx) {
       ->expected(1, -1);
   sub->add_option("--split", e.selection.split, "Keep rows whose split column has this value (\"\" = all)")->capture_default_str();
   sub->add_option("--split-column", e.selection.split_column, "The split column")->capture_default_str();
-  sub->add_option("--classes", o->classes, "source_object_class values to keep, comma separated, or 'all'")->capture_default_str();
+  sub->add_option("--classes", o->classes, "target_object_class (ChangeIt3D's rule; else source_object_class) values to keep, comma separated, or 'all'")->capture_default_str();
   sub->add_option("--prompt-column", e.prompt_column, "Column holding the edit prompt")->capture_default_str();
   sub->add_option("--shard", o->shard, "Run shard K of N (0-based): selected row i goes to shard i mod N")->capture_default_str();
   sub->add_option("--limit", e.limit, "Only the first N selected rows (before sharding; -1 = all)")->capture_default_str();
+  sub->add_option("--sample", e.sample,
+                  "A seeded random sample of N selected rows (ChangeIt3D's --sub_sample_dataset rule; before --limit)");
+  sub->add_option("--sample-seed", o->sample_seed, "Seed of --sample (default: --seed; ChangeIt3D uses 2022)");
   sub->add_flag("--keep-outputs", e.keep_outputs, "Keep each edit's outputs in <out>/edits/<row-id>/");
   sub->add_flag("--retry-failed", e.retry_failed, "Run again the rows recorded as failed");
   add_models_option(sub, o->models);
@@ -133,6 +139,7 @@ void register_eval(CLI::App& app, Context& ctx) {
   sub->footer("Examples:\n"
               "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --classes chair --out run1\n"
               "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --shard 0/4 --out run1\n"
+              "  blendedpc eval --csv shapetalk.csv --shapetalk ShapeTalk/ --sample 100 --seed 2022 --out run2\n"
               "  blendedpc eval --report run1 run2 --out report\n");
   add_common_flags(sub, ctx);
   sub->callback([&ctx, o] { ctx.run = [&ctx, o] { return run_eval_cli(*o, ctx); }; });

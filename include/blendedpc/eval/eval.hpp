@@ -18,8 +18,12 @@
 // edit options); a restart with different ones is an InputError, so one
 // folder never mixes two configurations. One writer per folder (a lock).
 //
-// Row order and sharding: the selection of all CSV files (in order), then
-// the first `limit` rows (limit < 0: all), then row i -> shard i mod N.
+// Row order and sharding: the selection of all CSV files (in order), then,
+// with sample >= 0, a seeded random sample of that many rows as
+// evaluate_change_it_3d.py --sub_sample_dataset takes it (np.random.seed(seed);
+// DataFrame.sample(n): RandomState.choice(rows, n, replace=False), in the
+// order drawn; all rows when sample exceeds them), then the first `limit` rows
+// (limit < 0: all), then row i -> shard i mod N.
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -49,6 +53,8 @@ struct EvalOptions {
   std::string prompt_column = "utterance_spelled";
   Shard shard;
   int64_t limit = -1;
+  int64_t sample = -1;         // < 0: no sampling
+  uint32_t sample_seed = 0;
   bool keep_outputs = false;
   bool retry_failed = false;
   EvalEditOptions edit;
@@ -91,5 +97,9 @@ struct PlannedRow {
   ShapeTalkRow row;
 };
 std::vector<PlannedRow> plan_rows(const EvalOptions& opt, int64_t* selected = nullptr);
+
+// The selection positions a sample of n rows out of `rows` keeps, in the order
+// drawn (pandas DataFrame.sample with np.random.seed(seed) before it).
+std::vector<int64_t> sample_row_positions(int64_t rows, int64_t n, uint32_t seed);
 
 }  // namespace bpc::eval

@@ -8,9 +8,10 @@
 //    prompt column (utterance_spelled by default); utterance, utterance_llama3,
 //    part_keywords, part_manually and part_llama3 are read when present.
 //  * Selection (ChangeIt3D evaluate_change_it_3d.py): rows whose split column
-//    equals the split (default "test") and whose source_object_class is one of
-//    the classes (default chair, table, lamp), in file order, the files in the
-//    order given. The selection index of a row is its position in that list.
+//    equals the split (default "test") and whose target_object_class (as
+//    changeit3d_net.py prepare_input_data tests it; source_object_class in a file
+//    without that column) is one of the classes (default chair, table, lamp), in
+//    file order, the files in the order given. The selection index of a row is its position in that list.
 //  * Prompt: `utterance_spelled` by default, the text BlendedPC's training code
 //    feeds the model (shapetalk.py@bb0d7d2, its text field), which is
 //    also what ChangeIt3D evaluates with (evaluate_change_it_3d.py).
@@ -36,6 +37,7 @@ struct ShapeTalkRow {
   int64_t csv_row = 0;       // 0-based data row in that file (the header is not a row)
   std::string source_uid;    // class/dataset/model_name
   std::string source_class;  // source_object_class
+  std::string target_class;  // target_object_class ("" when absent)
   std::string split;         // value of the split column
   std::string utterance;          // "" when the column is absent
   std::string utterance_spelled;  // "" when absent

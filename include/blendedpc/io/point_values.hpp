@@ -25,4 +25,9 @@ std::vector<int64_t> parse_point_ints(std::string_view text, const std::string& 
 std::vector<int64_t> read_point_ints(const std::filesystem::path& path, const std::string& what,
                                      PointValueRange range = {});
 
+// The 0/1 part mask of `edit --mask` and `metrics --mask`: one value per point of the
+// cloud it comes with, 1 = in the edited part, 0 = kept (read_point_ints with range 0..1,
+// so "2" or "-1" is an InputError naming the file and the value).
+std::vector<uint8_t> read_point_mask(const std::filesystem::path& path);
+
 }  // namespace bpc::io
