@@ -259,9 +259,9 @@ Report make_report(const std::vector<Json>& rows) {
     md += "\n## Table 1\n\n";
     md += "l-ShapeTalk: the rows whose CSV names the edited part; ShapeTalk: every evaluated row. "
           "CLIP over the l-ShapeTalk rows. GD, l-GD x 1000. Each column's protocol is listed below.\n\n";
-    md += "| class | l-ShapeTalk rows |";
+    md += "| class | l-ShapeTalk rows (ok / all) |";
     for (auto& m : bm) md += " " + metric_heading(m) + " |";
-    md += " CLIP-Sim | CLIP-Dir | ShapeTalk rows |";
+    md += " CLIP-Sim | CLIP-Dir | ShapeTalk rows (ok / all) |";
     for (auto& m : bm) md += " " + metric_heading(m) + " |";
     md += "\n|---|---:|";
     for (size_t i = 0; i < 2 * bm.size() + 3; ++i) md += "---:|";
@@ -276,13 +276,14 @@ Report make_report(const std::vector<Json>& rows) {
       const Line* ll = find_line(lines, "l-ShapeTalk", g);
       const Line* la = find_line(lines, "ShapeTalk", g);
       const int nl = ll ? ll->ok : 0, na = la ? la->ok : 0;
-      md += "| " + g + " | " + std::to_string(nl) + " |";
+      md += "| " + g + " | " + std::to_string(nl) + " / " + std::to_string(ll ? ll->rows : 0) + " |";
       t += csv_quote(g) + "," + std::to_string(nl);
       for (auto& m : bm) {
         md += " " + md_cell(ll, m) + " |";
         t += "," + csv_cell(ll, m);
       }
-      md += " " + md_cell(ll, "clip_sim") + " | " + md_cell(ll, "clip_dir") + " | " + std::to_string(na) + " |";
+      md += " " + md_cell(ll, "clip_sim") + " | " + md_cell(ll, "clip_dir") + " | " + std::to_string(na) + " / " +
+            std::to_string(la ? la->rows : 0) + " |";
       t += "," + csv_cell(ll, "clip_sim") + "," + csv_cell(ll, "clip_dir") + "," + std::to_string(na);
       for (auto& m : bm) {
         md += " " + md_cell(la, m) + " |";
@@ -308,7 +309,6 @@ Report make_report(const std::vector<Json>& rows) {
   }
   md += "\n## Protocols\n\n";
   for (auto& m : names) md += "- " + metric_heading(m) + ": " + metric_protocol(m) + "\n";
-  md += "- FPD: a per-class set metric over the fc2 features of the BlendedPC-protocol clouds; overall weighted by class size\n";
   if (!all.empty() && all.front()->contains("sample")) {
     const Json& smp = (*all.front())["sample"];
     md += "\nRows: a seeded random sample of " + smp.value("rows", Json()).dump() + " selected rows (seed " +
@@ -320,9 +320,27 @@ Report make_report(const std::vector<Json>& rows) {
     std::map<std::string, int> why;
     for (auto* r : all)
       if (r->value("status", "") != "ok") {
-        std::string e = r->value("error", "");
-        // One reason per kind: the file name part of "<file>: <what>" varies per row.
-        if (auto c = e.find(": "); c != std::string::npos && e.rfind("/", c) != std::string::npos) e = "<file>" + e.substr(c);
+        // One reason per kind: paths (words with a '/') vary per row and read as <file>.
+        std::string e, word;
+        auto flush = [&] {
+          if (word.find('/') != std::string::npos) {
+            size_t end = word.size();
+            while (end > 0 && (word[end - 1] == ':' || word[end - 1] == ')' || word[end - 1] == ',')) --end;
+            const size_t begin = word[0] == '(' ? 1 : 0;
+            word = word.substr(0, begin) + "<file>" + word.substr(end);
+          }
+          e += word;
+          word.clear();
+        };
+        for (char ch : r->value("error", "")) {
+          if (ch == ' ') {
+            flush();
+            e += ' ';
+          } else {
+            word += ch;
+          }
+        }
+        flush();
         why[r->value("stage", "") + ": " + e]++;
       }
     if (!why.empty()) {

@@ -38,9 +38,12 @@ std::string metric_heading(const std::string& name) {
 }
 
 std::string metric_protocol(const std::string& name) {
-  if (name == "gd_changeit3d" || name == "lgd_changeit3d")
-    return "ChangeIt3D: evaluate_change_it_3d.py uniform_subsample to 2048 (seed 2022), its part predictor";
+  const std::string c3d = "ChangeIt3D: evaluate_change_it_3d.py uniform_subsample to 2048 (seed 2022)";
+  if (name == "gd_changeit3d") return c3d;
+  if (name == "lgd_changeit3d") return c3d + ", all_metrics.py Test-6 with its part predictor and keyword rule";
   if (name == "clip_sim" || name == "clip_dir") return "BlendedPC: renders of the full clouds";
+  if (name == "fpd") return "BlendedPC: FPS to 2048; per class over the classifier's fc2 features, overall weighted by class size";
+  if (name == "lgd") return "BlendedPC: FPS to 2048, the edited part by BlendedPC's segmenter (or --mask)";
   return "BlendedPC: FPS to 2048";
 }
 

@@ -39,7 +39,7 @@ int run_report(const EvalCliOptions& o) {
   eval::write_report(out, rep);
   std::fputs(rep.markdown.c_str(), stdout);
   std::printf("\nmean seconds per row:\n%s", rep.cost_csv.c_str());
-  std::printf("report: %s (report.md, report.csv, failures.csv, cost.csv) from %zu rows\n", out.string().c_str(),
+  std::printf("report: %s (report.md, table1.csv, report.csv, report.json, lgd-distribution.png, failures.csv, cost.csv) from %zu rows\n", out.string().c_str(),
               rows.size());
   return 0;
 }
