@@ -52,11 +52,13 @@ TEST(RowMetrics, MaskedLgdIgnoresTheMovedPartAndGdSeesIt) {
   EXPECT_EQ(v.lgd_labels, "--mask");
   EXPECT_GT(v.values.at("gd_changeit3d"), 1.0);
   EXPECT_EQ(v.points_source, 3000);
-  // With FPS to 2048 the kept points are still identical, index for index.
+  // With FPS to 2048 each cloud keeps other points (the edit moved some), so l-GD is only the
+  // sampling difference of the unmoved region: far below GD.
   in.subsample = eval::Subsample::fps;
   const auto f = rm.compute(in);
   EXPECT_EQ(f.points_source, 2048);
-  EXPECT_EQ(f.values.at("lgd"), 0.0);
+  EXPECT_GT(f.values.at("lgd"), 0.0);
+  EXPECT_LT(f.values.at("lgd"), 0.05 * f.values.at("gd")) << f.values.at("gd");
 }
 
 TEST(RowMetrics, AbsentModelsAndInputsAreSkippedWithTheirReason) {
