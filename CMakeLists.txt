@@ -10,6 +10,7 @@ endif()
 # (add_subdirectory / FetchContent consumers get the libraries alone).
 option(BLENDEDPC_BUILD_TOOLS "Build the blendedpc CLI and its helper tools" ${PROJECT_IS_TOP_LEVEL})
 option(BLENDEDPC_BUILD_TESTS "Build the GoogleTest suites (needs the tools)" ${PROJECT_IS_TOP_LEVEL})
+option(BLENDEDPC_BUILD_EXAMPLES "Build examples/ (the C++ API's, run as tests on tiny weights)" ${PROJECT_IS_TOP_LEVEL})
 option(BLENDEDPC_INSTALL "Install rules for the CLI, models, libraries and CMake package" ${PROJECT_IS_TOP_LEVEL})
 # OFF (the default): the distribution baseline (x86-64 / armv8-a, no -m flags
 # above it); the vector kernels are chosen at run time (nn/kernel_path.hpp).
@@ -90,6 +91,12 @@ bpc_module(metrics DEPS bpc_nn bpc_render bpc_text bpc_segment bpc_io)
 # edit uses the shape classifier (metrics/shape_classifier) to infer a category.
 bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render bpc_metrics)
 bpc_module(eval    DEPS bpc_edit bpc_metrics)
+# The public API (include/blendedpc/blendedpc.hpp), thin wrappers over edit and metrics.
+bpc_module(api     DEPS bpc_edit bpc_metrics)
+target_compile_definitions(bpc_api PRIVATE
+  BLENDEDPC_API_VERSION="${PROJECT_VERSION}"
+  BLENDEDPC_API_INSTALLED_MODELS="${CMAKE_INSTALL_FULL_DATADIR}/blendedpc/models"
+  BLENDEDPC_API_SOURCE_MODELS="${PROJECT_SOURCE_DIR}/data/models")
 # The web app (blendedpc serve) needs Debian's cpp-httplib (libcpp-httplib-dev);
 # without it the rest builds and `serve` says what to install.
 pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
@@ -113,4 +120,51 @@ if(BLENDEDPC_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+
+# PCL interop (include/blendedpc/pcl.hpp is header-only): examples/pcl_edit and
+# the PCL oracle tests of our IO (label pcl). PCL costs ~1 GB of packages, so off by default.
+option(BLENDEDPC_WITH_PCL "Build the PCL example and tests (libpcl-dev: scripts/setup.sh --with-pcl)" OFF)
+if(BLENDEDPC_WITH_PCL)
+  find_package(PCL 1.10 QUIET COMPONENTS common io)
+  if(NOT PCL_FOUND)
+    message(STATUS "PCL not found (scripts/setup.sh --with-pcl installs libpcl-dev): no PCL example or tests")
+  endif()
+endif()
+if(BLENDEDPC_BUILD_TESTS)
+  if(PCL_FOUND)
+    add_subdirectory(tests/pcl)
+  else()
+    add_test(NAME pcl.NotBuilt COMMAND sh -c "echo 'skipped: PCL interop not built (configure with -DBLENDEDPC_WITH_PCL=ON; needs libpcl-dev)'; exit 77")
+    set_tests_properties(pcl.NotBuilt PROPERTIES LABELS "pcl" SKIP_RETURN_CODE 77)
+  endif()
+endif()
+
+if(BLENDEDPC_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+
+# The Python module (python/, pybind11): ON in a top-level build where Debian's
+# pybind11-dev is found, built for /usr/bin/python3 unless Python_EXECUTABLE says otherwise.
+set(bpc_python_default OFF)
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_CROSSCOMPILING)
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python COMPONENTS Interpreter Development.Module QUIET)
+  if(Python_FOUND)
+    find_package(pybind11 CONFIG QUIET)
+  endif()
+  if(pybind11_FOUND)
+    set(bpc_python_default ON)
+  else()
+    message(STATUS "pybind11 not found (apt-get install pybind11-dev python3-pybind11): the Python module is not built")
+  endif()
+endif()
+option(BLENDEDPC_PYTHON "Build the Python module blendedpc (pybind11)" ${bpc_python_default})
+if(BLENDEDPC_PYTHON)
+  add_subdirectory(python)
+elseif(BLENDEDPC_BUILD_TESTS)
+  add_test(NAME python.Module COMMAND sh -c "echo 'skipped: the Python module is not built (BLENDEDPC_PYTHON=OFF; needs pybind11-dev)'; exit 77")
+  set_tests_properties(python.Module PROPERTIES LABELS "python" SKIP_RETURN_CODE 77)
 endif()
