@@ -1,7 +1,16 @@
 #!/usr/bin/env bash
 # Installs what blendedpc needs to build, test and convert, from Debian packages.
 # Idempotent: installs only what is missing; runs 'apt-get update' once if needed.
+#   scripts/setup.sh              the build, test and convert packages
+#   scripts/setup.sh --with-pcl   also libpcl-dev (~1 GB with VTK): the PCL interop (-DBLENDEDPC_WITH_PCL=ON)
 set -euo pipefail
+with_pcl=0
+for arg in "$@"; do
+  case "$arg" in
+    --with-pcl) with_pcl=1 ;;
+    *) echo "setup.sh: unknown option '$arg' (expected --with-pcl)" >&2; exit 2 ;;
+  esac
+done
 
 # One package a line, with what it is for. Cross-compiling for arm64 (qemu-user,
 # g++-aarch64-linux-gnu, the :arm64 -dev packages) is scripts/test-arm64.sh's
@@ -31,7 +40,13 @@ pkgs=(
   clang-14              # tests only: the libFuzzer harnesses (ctest -L fuzz, scripts/fuzz.sh)
   libclang-rt-14-dev    # tests only: libFuzzer and the sanitizer runtimes for clang
   ccache                # rebuilds of unchanged sources are free (scripts/test.sh uses it when present)
+  pybind11-dev          # the Python module (python/, BLENDEDPC_PYTHON)
+  python3-pybind11      # pybind11's CMake package for Debian's python3
+  python3-pytest        # tests only: the Python module's tests (ctest -L python)
 )
+if [ "$with_pcl" = 1 ]; then
+  pkgs+=(libpcl-dev)    # PCL interop: include/blendedpc/pcl.hpp, examples/pcl_edit, ctest -L pcl
+fi
 # The Slurm test's extras are installed by that test's own setup step.
 
 missing=()
