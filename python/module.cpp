@@ -424,6 +424,21 @@ PYBIND11_MODULE(blendedpc, m) {
           py::arg("points"), py::arg("rgb") = py::none(), py::arg("frame") = "y", py::arg("grid") = 128,
           py::arg("progress") = py::none(),
           "Meshes a cloud with Point-E's SDF model: (vertices float32 (V, 3), faces int32 (F, 3), rgb uint8 or None).")
+      .def(
+          "generate",
+          [](bp::Session& s, const std::string& prompt, uint64_t seed, double guidance, int steps, bool upsample,
+             int upsample_steps, const py::object& progress) {
+            EditArgs a;
+            if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+              throw bp::InputError("progress", "expected a callable progress(step, total) or None");
+            a.run = run_options(progress);
+            bp::GenerateRequest g{prompt, seed, guidance, steps, upsample, upsample_steps};
+            bp::Cloud c = without_gil(a, [&] { return s.generate(g, a.run); });
+            return py::make_tuple(xyz_array(c.points), rgb_array(c.rgb));
+          },
+          py::arg("prompt"), py::kw_only(), py::arg("seed") = 0, py::arg("guidance") = 3.0, py::arg("steps") = 64,
+          py::arg("upsample") = true, py::arg("upsample_steps") = 64, py::arg("progress") = py::none(),
+          "Point-E text -> cloud, as blendedpc generate: (points float32 (M, 3), Y up; rgb uint8 (M, 3)).")
       .def("cancel", &bp::Session::cancel,
            "Stops the calls running on this session at their next step (blendedpc.Cancelled). Any thread.");
 

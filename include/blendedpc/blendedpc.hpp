@@ -162,6 +162,16 @@ struct Mesh {
   std::vector<float> rgb;       ///< V x 3 colours in 0..1 (the nearest cloud point's), or empty
 };
 
+/// Plain Point-E text -> point cloud (Session::generate); the defaults are `blendedpc generate`'s.
+struct GenerateRequest {
+  std::string prompt;      ///< what to generate, e.g. "a red motorcycle" (required)
+  uint64_t seed = 0;       ///< seed of the sampler's noise
+  double guidance = 3.0;   ///< classifier-free guidance scale of the base stage
+  int steps = 64;          ///< Karras-Heun steps of the base stage
+  bool upsample = true;    ///< run the upsampler (needs upsampler.safetensors)
+  int upsample_steps = 64; ///< steps of the upsampler
+};
+
 /// How a Session is set up.
 struct SessionOptions {
   std::filesystem::path models_dir;  ///< "" = default_models_dir()
@@ -212,6 +222,13 @@ class Session {
   /// cubes, as `blendedpc mesh`: vertices in the input's frame and scale.
   /// @param grid SDF samples per side (2..512).
   Mesh mesh(const Cloud& input, Frame frame = Frame::y_up, int grid = 128, const RunOptions& run = {});
+
+  /// Generates a cloud from text with Point-E's text-conditioned base model
+  /// (pointe-base40m-textvec.safetensors) and the upsampler, as `blendedpc
+  /// generate`: the base stage's points, then the upsampler's, with ShapeTalk's
+  /// axes (Y up) at Point-E's scale (a valid edit input, Frame::y_up). The base
+  /// model (and an upsampler of its own) is loaded on the first call and kept.
+  Cloud generate(const GenerateRequest& req, const RunOptions& run = {});
 
   /// Asks every call running on this session to stop at its next step with
   /// Cancelled. Calls started after it are not affected. Thread-safe.

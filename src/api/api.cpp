@@ -11,6 +11,9 @@
 #include <nlohmann/json.hpp>
 
 #include "blendedpc/core/threads.hpp"
+#include "blendedpc/diffusion/noise.hpp"
+#include "blendedpc/edit/blended.hpp"
+#include "blendedpc/edit/generate.hpp"
 #include "blendedpc/edit/prepare.hpp"
 #include "blendedpc/edit/session.hpp"
 #include "blendedpc/io/fps.hpp"
@@ -19,7 +22,9 @@
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/lgd.hpp"
 #include "blendedpc/metrics/sampling.hpp"
+#include "blendedpc/model/pointe_base.hpp"
 #include "blendedpc/model/sdf_mesh.hpp"
+#include "blendedpc/model/upsampler.hpp"
 #include "blendedpc/nn/kernel_path.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/segment/parts.hpp"
@@ -154,6 +159,8 @@ struct Session::Impl {
   explicit Impl(edit::SessionOptions o) : session(std::move(o)) {}
   edit::EditSession session;
   std::atomic<uint64_t> cancels{0};
+  std::unique_ptr<bpc::model::InpaintE> text_base;      // generate(): Point-E's base40M-textvec
+  std::unique_ptr<bpc::model::Upsampler> gen_upsampler;  // generate()'s upsampler
 
   // The library's progress callback for one call: reports, then stops the call
   // (Cancelled) when cancel() ran since the call began or the caller's poll says so.
@@ -376,6 +383,47 @@ Mesh Session::mesh(const Cloud& input, Frame frame, int grid, const RunOptions& 
     for (size_t f = 0; f + 2 < out.faces.size(); f += 3) std::swap(out.faces[f], out.faces[f + 1]);
   out.rgb = std::move(m.rgb);
   return out;
+}
+
+Cloud Session::generate(const GenerateRequest& req, const RunOptions& run) {
+  const uint64_t epoch = m_->cancels.load();
+  // run_generate's checks and loading, with the models kept (edit/generate.cpp).
+  if (req.prompt.empty()) throw InputError("prompt", "a text prompt is required (e.g. \"a red motorcycle\")");
+  if (req.steps < 1 || req.upsample_steps < 1) throw InputError("steps", "expected at least 1 step");
+  auto require = [&](const std::string& name, const std::string& how) {
+    const fs::path p = models_dir() / name;
+    if (!fs::exists(p)) throw InputError(p.string(), "model file not found" + how);
+    return p;
+  };
+  if (!m_->text_base) {
+    bpc::model::LoadOptions lo;
+    lo.max_batch = 2;
+    m_->text_base = std::make_unique<bpc::model::InpaintE>(bpc::model::load_pointe_base(
+        require("pointe-base40m-textvec.safetensors", " (scripts/get-models.sh converts Point-E's base_40m_textvec.pt)"),
+        lo));
+  }
+  if (req.upsample && !m_->gen_upsampler) {
+    bpc::model::LoadOptions ul;
+    ul.max_batch = 1;
+    m_->gen_upsampler = std::make_unique<bpc::model::Upsampler>(
+        bpc::model::Upsampler::load(require("upsampler.safetensors", "; or set upsample = false"), ul));
+  }
+  const std::vector<float>& text = m_->session.encode_prompt(req.prompt);
+  if (int(text.size()) != m_->text_base->config().clip_dim)
+    throw InputError("clip-vit-l14-text.safetensors", "embeds to " + std::to_string(text.size()) +
+                                                          " values; the base model expects " +
+                                                          std::to_string(m_->text_base->config().clip_dim));
+  edit::TextToCloudOptions so;
+  so.guidance_scale = req.guidance;
+  so.steps = req.steps;
+  so.upsample_steps = req.upsample_steps;
+  bpc::diffusion::StageSeededNoise noise(req.seed);
+  edit::TextToCloud r = edit::sample_text_to_cloud(*m_->text_base, req.upsample ? m_->gen_upsampler.get() : nullptr,
+                                                   text, noise, so, m_->progress_for(run, epoch));
+  // Point-E frame (Z up) -> ShapeTalk axes (Y up), same scale, as generate's output.ply.
+  io::PointCloud pc = edit::output_to_point_cloud(r.samples, int(r.samples.size() / 6), true);
+  pc.coords = io::pointe_to_shapetalk(pc.coords);
+  return to_public(pc);
 }
 
 // ------------------------------------------------------------------ metrics

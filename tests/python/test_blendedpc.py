@@ -352,3 +352,14 @@ def test_mesh_equals_cli(tiny, chair, session, scratch):
     assert np.array_equal(bits(v), bits(cli_v))
     assert f.dtype == np.int32 and np.array_equal(f, cli_f)
     assert calls and calls[-1][0] == calls[-1][1]
+
+
+def test_generate_equals_cli(tiny, session, scratch):
+    out = os.path.join(scratch, "cli-generate")
+    p = cli("generate", "--quiet", "--prompt", "a round table", "--seed", "2", "--steps", "3", "--upsample-steps", "2",
+            "--models", tiny, "--out", out)
+    assert p.returncode == 0, p.stderr
+    cli_pts, cli_rgb, _ = read_ply_numpy(os.path.join(out, "output.ply"))
+    pts, rgb = session.generate("a round table", seed=2, steps=3, upsample_steps=2)
+    assert np.array_equal(bits(pts), bits(cli_pts))
+    assert np.array_equal(rgb, cli_rgb)
