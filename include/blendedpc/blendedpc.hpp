@@ -55,7 +55,8 @@ std::string version();
 
 /// The models folder used when none is given: $BLENDEDPC_MODELS, else
 /// $XDG_DATA_HOME/blendedpc/models (or ~/.local/share/blendedpc/models), else
-/// the installed <prefix>/share/blendedpc/models, else the source tree's
+/// <install prefix>/share/blendedpc/models (the prefix the library was
+/// configured with), else the source tree's
 /// data/models; the first of these that exists (the first one when none does).
 std::filesystem::path default_models_dir();
 
