@@ -51,7 +51,7 @@ endif()
 # (scripts/test.sh) builds it and the CLI without the other CLI suites.
 if(TARGET blendedpc AND TARGET make-tiny-weights)
   add_executable(test_cli_catalogue cli/bad_input_catalogue.cpp)
-  target_link_libraries(test_cli_catalogue PRIVATE bpc_weights bpc_core bpc_testing GTest::gtest GTest::gtest_main)
+  target_link_libraries(test_cli_catalogue PRIVATE bpc_weights bpc_core bpc_testing ZLIB::ZLIB GTest::gtest GTest::gtest_main)
   add_dependencies(test_cli_catalogue blendedpc make-tiny-weights)
   target_compile_definitions(test_cli_catalogue PRIVATE BLENDEDPC_TEST_BINARY_DIR="${PROJECT_BINARY_DIR}")
   gtest_discover_tests(test_cli_catalogue PROPERTIES LABELS "tiny\\;cli" DISCOVERY_TIMEOUT 60)
