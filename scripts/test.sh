@@ -16,7 +16,11 @@ jobs="${JOBS:-$(nproc)}"
 # ccache, where installed, makes a rebuild of unchanged sources free.
 launcher=()
 if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache); fi
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" >/dev/null
+# The PCL interop and its tests (label pcl) are built where PCL is installed
+# (scripts/setup.sh --with-pcl); elsewhere the label holds one skipped test.
+pcl=()
+if dpkg -s libpcl-dev >/dev/null 2>&1; then pcl=(-DBLENDEDPC_WITH_PCL=ON); fi
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" "${pcl[@]}" >/dev/null
 cmake --build "$build" -j "$jobs"
 
 # The untrusted-input suites run under ASan+UBSan: the IO and weights suites, the fuzz
