@@ -76,8 +76,7 @@ bpc_module(geometry DEPS bpc_core Eigen3::Eigen)
 # Marching cubes and the SDF grid coordinates reproduce skimage's / torch's
 # float arithmetic bit for bit; a fused multiply-add changes ambiguity tests
 # on ties (seen on quantised fields), so no contraction there.
-target_compile_options(bpc_geometry PRIVATE -ffp-contract=off)
-set_source_files_properties(src/model/sdf_mesh.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+set_source_files_properties(src/geometry/marching_cubes.cpp src/model/sdf_mesh.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 bpc_module(io      DEPS bpc_core bpc_geometry Eigen3::Eigen ZLIB::ZLIB)
 bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
 bpc_module(text    DEPS bpc_nn bpc_weights ZLIB::ZLIB)

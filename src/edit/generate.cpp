@@ -15,7 +15,7 @@
 #include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/edit/session.hpp"
 #include "blendedpc/geometry/mesh.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/mesh_write.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/model/pointe_base.hpp"
@@ -181,7 +181,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   // Point-E frame (Z up) -> ShapeTalk axes (Y up), same scale: an edit's default input frame.
   auto to_file = [&](const std::vector<float>& chw, int count) {
     io::PointCloud pc = output_to_point_cloud(chw, count, true);
-    pc.coords = io::pointe_to_shapetalk(pc.coords);
+    pc.coords = geometry::pointe_to_shapetalk(pc.coords);
     return pc;
   };
   const fs::path stage = staging_folder(out);
@@ -221,7 +221,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
       io::Coords v(int(m.vertex_count()), 3);
       for (int i = 0; i < v.rows(); ++i)
         for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
-      v = io::pointe_to_shapetalk(v);
+      v = geometry::pointe_to_shapetalk(v);
       for (int i = 0; i < v.rows(); ++i)
         for (int c = 0; c < 3; ++c) m.verts[size_t(i) * 3 + c] = v(i, c);
       for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);

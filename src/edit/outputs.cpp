@@ -10,7 +10,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/core/json.hpp"
-#include "blendedpc/io/fps.hpp"
+#include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/mesh_write.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/model/sdf_mesh.hpp"
@@ -75,7 +75,7 @@ geometry::Mesh edit_mesh(EditSession& session, const std::vector<float>& chw, in
   io::PointCloud pc = output_to_point_cloud(chw, total, true);
   std::vector<int> idx(static_cast<size_t>(total), 0);
   for (int i = 0; i < total; ++i) idx[size_t(i)] = i;
-  if (total > n_ctx) idx = io::farthest_point_sample(pc.coords, n_ctx, 0);
+  if (total > n_ctx) idx = geometry::farthest_point_sample(pc.coords, n_ctx, 0);
   std::vector<float> xyz(size_t(3) * n_ctx), rgb(size_t(3) * n_ctx);
   for (int i = 0; i < n_ctx; ++i)
     for (int c = 0; c < 3; ++c) {

@@ -1,7 +1,7 @@
 #include "blendedpc/edit/postprocess.hpp"
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/segment/kdtree.hpp"
+#include "blendedpc/geometry/kdtree.hpp"
 
 namespace bpc::edit {
 
@@ -14,7 +14,7 @@ std::vector<char> kept_by_base_mask(const io::Coords& points, int n_base, const 
   std::vector<char> kept(static_cast<size_t>(total), 0);
   for (int i = 0; i < n_base; ++i) kept[size_t(i)] = kept_base[size_t(i)];
   if (total > n_base) {
-    segment::KdTree3 base_tree(points.topRows(n_base));
+    geometry::KdTree3 base_tree(points.topRows(n_base));
     for (int i = n_base; i < total; ++i)
       kept[size_t(i)] = kept_base[size_t(base_tree.nearest(points.row(i).transpose()))];
   }
@@ -23,7 +23,7 @@ std::vector<char> kept_by_base_mask(const io::Coords& points, int n_base, const 
 
 void snap_to_nearest(io::Coords& points, const std::vector<char>& kept, const io::Coords& input) {
   if (input.rows() < 1) throw Error("postprocess", "no input points to snap to");
-  segment::KdTree3 tree(input);
+  geometry::KdTree3 tree(input);
   for (int i = 0; i < points.rows(); ++i)
     if (kept[size_t(i)]) points.row(i) = input.row(tree.nearest(points.row(i).transpose()));
 }

@@ -3,7 +3,7 @@
 #include <algorithm>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/fps.hpp"
+#include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/npy.hpp"
 
 namespace bpc::edit {
@@ -32,12 +32,12 @@ std::string frame_description(InputFrame f) {
 }
 
 io::Coords Prepared::to_source(const io::Coords& pointe) const {
-  io::Coords c = frame == InputFrame::z_up ? pointe : io::pointe_to_shapetalk(pointe);
+  io::Coords c = frame == InputFrame::z_up ? pointe : geometry::pointe_to_shapetalk(pointe);
   return frame == InputFrame::shapetalk_npz ? c : norm.invert(c);
 }
 
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
-                       int64_t start_second, const io::Normalization* fixed) {
+                       int64_t start_second, const geometry::Normalization* fixed) {
   Prepared p;
   p.frame = frame;
   p.source_points = cloud.size();
@@ -46,24 +46,24 @@ Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_poin
                                   std::to_string(n_points) + " (sample a mesh with more points)");
   io::Coords c = cloud.coords;
   // Checked for every frame (a ShapeTalk NPZ too, used at its own scale): finite extent
-  // within io::kMaxExtent, not a single repeated point.
-  io::Normalization u = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
+  // within geometry::kMaxExtent, not a single repeated point.
+  geometry::Normalization u = geometry::unit_sphere_normalization(c, geometry::Centering::BoundingBox);
   if (u.scale == 1.0f && (c.rowwise() - c.row(0)).cwiseAbs().maxCoeff() == 0.0f)
     throw InputError("input", "all " + std::to_string(cloud.size()) + " points are the same point: nothing to edit");
   if (frame != InputFrame::shapetalk_npz && fixed) {
     p.norm = *fixed;  // an earlier edit's frame and scale (a chained edit)
     c = p.norm.apply(c);
   } else if (frame != InputFrame::shapetalk_npz) {
-    // ShapeTalk-like scale: bbox centre at the origin, largest radius kShapeTalkRadius.
+    // ShapeTalk-like scale: bbox centre at the origin, largest radius geometry::kShapeTalkRadius.
     p.norm.center = u.center;
-    p.norm.scale = u.scale * kShapeTalkRadius;
+    p.norm.scale = u.scale * geometry::kShapeTalkRadius;
     c = p.norm.apply(c);
   }
-  io::Coords pe = frame == InputFrame::z_up ? c : io::shapetalk_to_pointe(c);
-  p.fps_indices = io::farthest_point_sample(pe, kFirstFpsPoints, start_first);
+  io::Coords pe = frame == InputFrame::z_up ? c : geometry::shapetalk_to_pointe(c);
+  p.fps_indices = geometry::farthest_point_sample(pe, kFirstFpsPoints, start_first);
   p.fps_coords.resize(int(p.fps_indices.size()), 3);
   for (size_t i = 0; i < p.fps_indices.size(); ++i) p.fps_coords.row(int(i)) = pe.row(p.fps_indices[i]);
-  p.model_in_fps = io::farthest_point_sample(p.fps_coords, n_points, start_second);
+  p.model_in_fps = geometry::farthest_point_sample(p.fps_coords, n_points, start_second);
   p.model_coords.resize(n_points, 3);
   p.model_indices.resize(size_t(n_points));
   for (int i = 0; i < n_points; ++i) {

@@ -10,8 +10,8 @@
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/core/json.hpp"
 #include "blendedpc/edit/postprocess.hpp"
-#include "blendedpc/io/fps.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/fps.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/point_values.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
@@ -118,7 +118,7 @@ InputShape read_input_shape(const fs::path& path, const InputReadOptions& opt) {
       else if (kind == "z_up") in.frame = InputFrame::z_up;
       else throw InputError(where, "frame_kind '" + kind + "' is not shapetalk, y_up or z_up");
       if (in.frame != InputFrame::shapetalk_npz) {
-        io::Normalization n;
+        geometry::Normalization n;
         auto c = meta.at("normalization").at("center");
         for (int k = 0; k < 3; ++k) n.center[k] = c.at(size_t(k)).get<float>();
         n.scale = meta.at("normalization").at("scale").get<float>();
@@ -273,9 +273,9 @@ PreparedShape EditSession::prepare(const InputShape& in, uint64_t seed, const st
     s.category_rule = "the path '" + in.path.string() + "'";
   } else if (metrics::ShapeClassifier* clf = m_->shape_classifier()) {
     // The classifier sees a ShapeTalk-frame cloud (it normalises it itself), FPS'd to 2048 points.
-    io::Coords st = in.frame == InputFrame::z_up ? io::pointe_to_shapetalk(in.cloud.coords) : in.cloud.coords;
+    io::Coords st = in.frame == InputFrame::z_up ? geometry::pointe_to_shapetalk(in.cloud.coords) : in.cloud.coords;
     const int k = int(std::min<int64_t>(st.rows(), 2048));
-    auto idx = io::farthest_point_sample(st, k, io::fps_start_index(st.rows(), seed));
+    auto idx = geometry::farthest_point_sample(st, k, geometry::fps_start_index(st.rows(), seed));
     io::Coords sub(k, 3);
     for (int i = 0; i < k; ++i) sub.row(i) = st.row(idx[size_t(i)]);
     auto out = clf->classify(sub);
@@ -303,8 +303,8 @@ PreparedShape EditSession::prepare(const InputShape& in, uint64_t seed, const st
   segment::segmentable_category(s.category);
   // Frame and points
   const int n = m_->inpaint_e(s.category).config().n_points;
-  s.prep = prepare_input(in.cloud, in.frame, n, io::fps_start_index(in.cloud.size(), seed),
-                         io::fps_start_index(std::min<int64_t>(in.cloud.size(), kFirstFpsPoints), seed + 1),
+  s.prep = prepare_input(in.cloud, in.frame, n, geometry::fps_start_index(in.cloud.size(), seed),
+                         geometry::fps_start_index(std::min<int64_t>(in.cloud.size(), kFirstFpsPoints), seed + 1),
                          in.fixed_normalization ? &*in.fixed_normalization : nullptr);
   s.points_hash = sha256_bytes(s.prep.full_guidance.data(), s.prep.full_guidance.size() * sizeof(float));
   return s;

@@ -6,7 +6,7 @@
 #include <optional>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
 #include "blendedpc/metrics/lgd.hpp"
@@ -200,9 +200,9 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
       t0 = std::chrono::steady_clock::now();
       const metrics::ClipScorer& clip = **c.value;
       io::PointCloud pe_out, pe_in;
-      pe_out.coords = io::shapetalk_to_pointe(*in.edited);
+      pe_out.coords = geometry::shapetalk_to_pointe(*in.edited);
       // The source at the edited cloud's density, so both renders look alike.
-      pe_in.coords = io::shapetalk_to_pointe(
+      pe_in.coords = geometry::shapetalk_to_pointe(
           metrics::fps_downsample(*in.source, static_cast<int>(in.edited->rows()), in.seed));
       render::Image img_out = clip.render(pe_out), img_in = clip.render(pe_in);
       auto e_out = clip.image_embedding(img_out), e_in = clip.image_embedding(img_in);

@@ -9,7 +9,7 @@
 #include <set>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/sampling.hpp"
 #include "blendedpc/metrics/shape_classifier.hpp"
@@ -162,8 +162,8 @@ OutsidePartChamfer chamfer_outside_parts(const io::Coords& a, const std::vector<
 PaperLgdResult paper_lgd(const segment::PointNetSeg& segmenter, const std::string& category,
                          const std::vector<int>& part_labels, const io::Coords& source, const io::Coords& edited) {
   PaperLgdResult r;
-  r.labels_source = segment::segment_pointcloud(segmenter, category, io::shapetalk_to_pointe(source)).labels;
-  r.labels_edited = segment::segment_pointcloud(segmenter, category, io::shapetalk_to_pointe(edited)).labels;
+  r.labels_source = segment::segment_pointcloud(segmenter, category, geometry::shapetalk_to_pointe(source)).labels;
+  r.labels_edited = segment::segment_pointcloud(segmenter, category, geometry::shapetalk_to_pointe(edited)).labels;
   r.outside = chamfer_outside_parts(source, r.labels_source, edited, r.labels_edited, part_labels);
   return r;
 }

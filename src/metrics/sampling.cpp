@@ -6,7 +6,7 @@
 #include <string>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/fps.hpp"
+#include "blendedpc/geometry/fps.hpp"
 
 namespace bpc::metrics {
 
@@ -103,7 +103,7 @@ io::Coords uniform_subsample(const io::Coords& coords, int64_t n_samples, uint32
 
 std::vector<int> fps_downsample_indices(const io::Coords& coords, int n, uint64_t seed) {
   if (coords.rows() < 1) throw InputError("fps_downsample", "empty cloud");
-  return io::farthest_point_sample(coords, n, io::fps_start_index(coords.rows(), seed));
+  return geometry::farthest_point_sample(coords, n, geometry::fps_start_index(coords.rows(), seed));
 }
 
 io::Coords fps_downsample(const io::Coords& coords, int n, uint64_t seed) {

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 
 namespace bpc::render {
 
@@ -64,7 +64,7 @@ Fit fit_to_radius(const io::Coords& pts, float radius) {
   Fit f;
   if (pts.rows() == 0) return f;
   Eigen::Vector3f lo, hi;
-  io::bounding_box(pts, &lo, &hi);
+  geometry::bounding_box(pts, &lo, &hi);
   f.centre = (0.5f * (lo + hi)).transpose();
   const float r = (pts.rowwise() - f.centre).rowwise().norm().maxCoeff();
   if (r > 0.f) f.scale = radius / r;

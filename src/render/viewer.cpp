@@ -9,7 +9,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/render/render.hpp"
 #include "embed/viewer_template.hpp"
@@ -38,7 +38,7 @@ std::string base64(const void* data, size_t n) {
 }
 
 io::Coords to_pointe(const io::Coords& c, const std::string& up) {
-  return up == "z" ? c : io::shapetalk_to_pointe(c);
+  return up == "z" ? c : geometry::shapetalk_to_pointe(c);
 }
 
 // The index of each point of `pts` in `input`: i itself for the first

@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/segment/kdtree.hpp"
+#include "blendedpc/geometry/kdtree.hpp"
 
 namespace bpc::segment {
 
@@ -32,7 +32,7 @@ Segmentation segment_pointcloud(const PointNetSeg& model, const std::string& cat
     throw InputError("segmenter", "model is for category '" + model.config().category + "', not '" + cat.name + "'");
   check_points(pointe_points, "point cloud to segment");
   Segmentation seg;
-  seg.network_input = center_unit_sphere_mean(io::pointe_to_shapetalk(pointe_points));
+  seg.network_input = center_unit_sphere_mean(geometry::pointe_to_shapetalk(pointe_points));
   seg.output = model.forward(seg.network_input);
   seg.labels = seg.output.labels;
   // Upstream raises ValueError when a label is not in the category's list.
@@ -50,7 +50,7 @@ std::vector<int> transfer_labels(const Points& from, const std::vector<int>& lab
                                            " labelled points");
   check_points(from, "labelled cloud", 1);
   check_points(to, "cloud to label", 0);
-  KdTree3 tree(from);
+  geometry::KdTree3 tree(from);
   std::vector<int> out(to.rows());
   for (Eigen::Index i = 0; i < to.rows(); ++i) out[i] = labels[tree.nearest(to.row(i).transpose())];
   return out;

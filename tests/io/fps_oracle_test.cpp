@@ -4,13 +4,14 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "blendedpc/io/fps.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/fps.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
+namespace geometry = bpc::geometry;
 namespace io = bpc::io;
 namespace weights = bpc::weights;
 
@@ -41,24 +42,24 @@ TEST(FpsOracle, ShapeTalkAxisMapMatchesLoadShapetalkExactly) {
   ASSERT_EQ(ref.shape.size(), 2u);
   ASSERT_EQ(ref.dim(0), in.shapetalk.size());
   ASSERT_EQ(ref.dim(1), 3);
-  const io::Coords pointe = io::shapetalk_to_pointe(in.shapetalk.coords);
+  const io::Coords pointe = geometry::shapetalk_to_pointe(in.shapetalk.coords);
   BPC_EXPECT_CLOSE("shapetalk_coords_loaded", pointe.data(), ref.data, size_t(ref.numel()), 0.0);
   // and the inverse gives the file back bit for bit
-  const io::Coords back = io::pointe_to_shapetalk(pointe);
+  const io::Coords back = geometry::pointe_to_shapetalk(pointe);
   EXPECT_TRUE((back.array() == in.shapetalk.coords.array()).all());
 }
 
 TEST(FpsOracle, ReproducesBothRecordedSamplingsIndexForIndex) {
   BPC_REQUIRE_DIR(bpc::testing::fixtures_dir() / "sampler");
   const SamplerInput in = load_sampler_input();
-  const io::Coords pointe = io::shapetalk_to_pointe(in.shapetalk.coords);
+  const io::Coords pointe = geometry::shapetalk_to_pointe(in.shapetalk.coords);
 
   const std::vector<int64_t> ref_first = in.file->ints("input.fps4096_indices");
   const std::vector<int64_t> ref_second = in.file->ints("input.fps1024_indices");
   ASSERT_FALSE(ref_first.empty());
   ASSERT_FALSE(ref_second.empty());
 
-  const std::vector<int> first = io::farthest_point_sample(pointe, int(ref_first.size()), ref_first[0]);
+  const std::vector<int> first = geometry::farthest_point_sample(pointe, int(ref_first.size()), ref_first[0]);
   ASSERT_EQ(first.size(), ref_first.size());
   size_t mismatches = 0, first_bad = first.size();
   for (size_t i = 0; i < first.size(); ++i)
@@ -69,7 +70,7 @@ TEST(FpsOracle, ReproducesBothRecordedSamplingsIndexForIndex) {
   io::PointCloud cloud;
   cloud.coords = pointe;
   const io::Coords sub = io::subsample(cloud, first).coords;
-  const std::vector<int> second = io::farthest_point_sample(sub, int(ref_second.size()), ref_second[0]);
+  const std::vector<int> second = geometry::farthest_point_sample(sub, int(ref_second.size()), ref_second[0]);
   ASSERT_EQ(second.size(), ref_second.size());
   mismatches = 0;
   for (size_t i = 0; i < second.size(); ++i) mismatches += second[i] != ref_second[i];

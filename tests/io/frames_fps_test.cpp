@@ -3,10 +3,12 @@
 #include <cmath>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/fps.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/fps.hpp"
+#include "blendedpc/geometry/frames.hpp"
+#include "blendedpc/io/point_cloud.hpp"
 #include "testing/testing.hpp"
 
+namespace geometry = bpc::geometry;
 namespace io = bpc::io;
 
 namespace {
@@ -26,56 +28,56 @@ float max_abs_diff(const io::Coords& a, const io::Coords& b) {
 TEST(Frames, ShapeTalkToPointEIsMinusZXY) {
   io::Coords s(2, 3);
   s << 1, 2, 3, -4, 5, -6;
-  const io::Coords p = io::shapetalk_to_pointe(s);
+  const io::Coords p = geometry::shapetalk_to_pointe(s);
   io::Coords expected(2, 3);
   expected << -3, 1, 2, 6, -4, 5;
   EXPECT_TRUE((p.array() == expected.array()).all());
   // the inverse S = (P_y, P_z, -P_x) gives the input back
-  EXPECT_TRUE((io::pointe_to_shapetalk(p).array() == s.array()).all());
+  EXPECT_TRUE((geometry::pointe_to_shapetalk(p).array() == s.array()).all());
   // ShapeTalk's up axis (y) becomes Point-E's up axis (z)
   io::Coords up(1, 3);
   up << 0, 1, 0;
-  EXPECT_EQ(io::shapetalk_to_pointe(up)(0, 2), 1.0f);
+  EXPECT_EQ(geometry::shapetalk_to_pointe(up)(0, 2), 1.0f);
 }
 
 TEST(Frames, UnitSphereNormalizationByMeanAndByBoxCentreMapsBack) {
   io::Coords c(4, 3);
   c << 0, 0, 0, 4, 0, 0, 0, 2, 0, 0, 0, 2;  // mean (1, 0.5, 0.5); bbox centre (2, 1, 1)
-  const io::Normalization m = io::unit_sphere_normalization(c, io::Centering::Mean);
+  const geometry::Normalization m = geometry::unit_sphere_normalization(c, geometry::Centering::Mean);
   EXPECT_TRUE(m.center.isApprox(Eigen::Vector3f(1, 0.5f, 0.5f)));
   const io::Coords q = m.apply(c);
   EXPECT_NEAR(max_norm(q), 1.0f, 1e-6);
   // farthest from the mean is (4,0,0): |(3,-0.5,-0.5)| = sqrt(9.5)
   EXPECT_NEAR(m.scale, 1.0 / std::sqrt(9.5), 1e-6);
   EXPECT_LT(max_abs_diff(m.invert(q), c), 1e-6f);
-  const io::Normalization b = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
+  const geometry::Normalization b = geometry::unit_sphere_normalization(c, geometry::Centering::BoundingBox);
   EXPECT_TRUE(b.center.isApprox(Eigen::Vector3f(2, 1, 1)));
   EXPECT_NEAR(max_norm(b.apply(c)), 1.0f, 1e-6);
   // a single point keeps scale 1 instead of dividing by zero
-  EXPECT_EQ(io::unit_sphere_normalization(c.topRows(1)).scale, 1.0f);
+  EXPECT_EQ(geometry::unit_sphere_normalization(c.topRows(1)).scale, 1.0f);
 }
 
 TEST(Fps, TakesTheFarthestPointAndTheFirstIndexOnTies) {
   io::Coords c = io::Coords::Zero(5, 3);
   c.col(0) << 0, 1, 2, 3, 10;
   // from 0: farthest is 10 (index 4); then 3 (min(9,49)); then 1 and 2 tie at 1 -> index 1
-  EXPECT_EQ(io::farthest_point_sample(c, 4, 0), (std::vector<int>{0, 4, 3, 1}));
-  EXPECT_EQ(io::farthest_point_sample(c, 1, 2), (std::vector<int>{2}));
+  EXPECT_EQ(geometry::farthest_point_sample(c, 4, 0), (std::vector<int>{0, 4, 3, 1}));
+  EXPECT_EQ(geometry::farthest_point_sample(c, 1, 2), (std::vector<int>{2}));
 }
 
 TEST(Fps, ReturnsTheIdentityWhenAskedForAtLeastNPoints) {
   io::Coords c = io::Coords::Random(6, 3);
-  EXPECT_EQ(io::farthest_point_sample(c, 6, 3), (std::vector<int>{0, 1, 2, 3, 4, 5}));
-  EXPECT_EQ(io::farthest_point_sample(c, 100, 0).size(), 6u);
+  EXPECT_EQ(geometry::farthest_point_sample(c, 6, 3), (std::vector<int>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(geometry::farthest_point_sample(c, 100, 0).size(), 6u);
 }
 
 TEST(Fps, PicksDistinctPointsAndRejectsABadStart) {
   io::Coords c = io::Coords::Random(300, 3);
-  auto idx = io::farthest_point_sample(c, 100, 17);
+  auto idx = geometry::farthest_point_sample(c, 100, 17);
   std::sort(idx.begin(), idx.end());
   EXPECT_EQ(std::unique(idx.begin(), idx.end()), idx.end());
-  EXPECT_THROW(io::farthest_point_sample(c, 10, 300), bpc::InputError);
-  const int64_t s = io::fps_start_index(300, 5);
+  EXPECT_THROW(geometry::farthest_point_sample(c, 10, 300), bpc::InputError);
+  const int64_t s = geometry::fps_start_index(300, 5);
   EXPECT_TRUE(s >= 0 && s < 300);
-  EXPECT_EQ(s, io::fps_start_index(300, 5));
+  EXPECT_EQ(s, geometry::fps_start_index(300, 5));
 }

@@ -11,7 +11,7 @@
 
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/core/json.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/pcd.hpp"
 #include "blendedpc/io/ply.hpp"
 #include "blendedpc/io/point_values.hpp"
@@ -21,6 +21,7 @@
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
+namespace geometry = bpc::geometry;
 namespace io = bpc::io;
 using bpc::testing::error_message;
 
@@ -227,19 +228,19 @@ TEST(Hardening, PointValuesAreRangeCheckedInDouble) {
 TEST(Hardening, NormalisationOfExtremeCoordinatesSaysWhatIsWrong) {
   io::Coords c(4, 3);
   c << 0, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 3;
-  const io::Normalization ok = io::unit_sphere_normalization(c, io::Centering::BoundingBox);
+  const geometry::Normalization ok = geometry::unit_sphere_normalization(c, geometry::Centering::BoundingBox);
   // bbox centre (0.5, 1, 1.5); farthest point (0, 0, 3) at sqrt(0.25 + 1 + 2.25)
   EXPECT_NEAR(ok.scale, 1.0 / std::sqrt(3.5), 1e-6);
   EXPECT_FLOAT_EQ(ok.center.z(), 1.5f);
-  const std::string big = error_message([&] { io::unit_sphere_normalization(io::Coords(c * 1e37f)); });
+  const std::string big = error_message([&] { geometry::unit_sphere_normalization(io::Coords(c * 1e37f)); });
   EXPECT_TRUE(contains(big, "coordinates up to 3e+37 overflow") && contains(big, "rescale")) << big;
   io::Coords huge = io::Coords::Constant(2, 3, 3e38f);
   huge.row(1) *= -1.f;
-  const std::string h = error_message([&] { io::unit_sphere_normalization(huge, io::Centering::BoundingBox); });
+  const std::string h = error_message([&] { geometry::unit_sphere_normalization(huge, geometry::Centering::BoundingBox); });
   EXPECT_TRUE(contains(h, "overflow")) << h;
-  const std::string tiny = error_message([&] { io::unit_sphere_normalization(io::Coords(c * 1e-42f)); });
+  const std::string tiny = error_message([&] { geometry::unit_sphere_normalization(io::Coords(c * 1e-42f)); });
   EXPECT_TRUE(contains(tiny, "span only") && contains(tiny, "rescale")) << tiny;
-  const io::Normalization same = io::unit_sphere_normalization(io::Coords::Constant(5, 3, 2.f));
+  const geometry::Normalization same = geometry::unit_sphere_normalization(io::Coords::Constant(5, 3, 2.f));
   EXPECT_EQ(same.scale, 1.f);  // one repeated point keeps scale 1 (documented)
 }
 

@@ -7,12 +7,13 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/obj.hpp"
 #include "blendedpc/io/read.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
+namespace geometry = bpc::geometry;
 namespace io = bpc::io;
 
 namespace {
@@ -34,7 +35,7 @@ std::vector<double> parse_extent(const std::string& s) {
 
 Eigen::Vector3f extent(const io::Coords& c) {
   Eigen::Vector3f lo, hi;
-  io::bounding_box(c, &lo, &hi);
+  geometry::bounding_box(c, &lo, &hi);
   return hi - lo;
 }
 
@@ -69,8 +70,8 @@ TEST(RealData, SweetHome3dObjCountsGroupsAndBoundsMatchIndex) {
     // sampled points lie inside the vertex bounding box and carry group labels
     const io::PointCloud pc = io::sample_mesh(mesh, 2048, 0, obj.string());
     Eigen::Vector3f vlo, vhi, plo, phi;
-    io::bounding_box(mesh.vertices, &vlo, &vhi);
-    io::bounding_box(pc.coords, &plo, &phi);
+    geometry::bounding_box(mesh.vertices, &vlo, &vhi);
+    geometry::bounding_box(pc.coords, &plo, &phi);
     const float tol = 1e-5f * ext.maxCoeff();
     EXPECT_TRUE(((plo - vlo).array() >= -tol).all() && ((vhi - phi).array() >= -tol).all());
     for (int32_t l : pc.labels) ASSERT_TRUE(l >= 0 && l < int32_t(mesh.group_names.size()));
@@ -135,7 +136,7 @@ TEST(RealData, ShapeTalkNpzPointCountsAndBoundsMatchFixturesReadme) {
       EXPECT_EQ(pc.size(), r.points);
       EXPECT_FALSE(pc.has_rgb());
       Eigen::Vector3f lo, hi;
-      io::bounding_box(pc.coords, &lo, &hi);
+      geometry::bounding_box(pc.coords, &lo, &hi);
       for (int a = 0; a < 3; ++a) {  // the table rounds to 3 decimals
         EXPECT_NEAR(lo[a], r.min[a], 5e-4 + 1e-6);
         EXPECT_NEAR(hi[a], r.max[a], 5e-4 + 1e-6);

@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "blendedpc/core/fileutil.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/clip_preprocess.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
@@ -285,7 +285,7 @@ TEST(ClipScoreOracle, CombinedClipFileMatchesSeparateTowers) {
   auto npz = bpc::testing::fixtures_dir() / "shapetalk/chair/ShapeNet/4c97f421c4ea4396d8ac5d7ad0953104.npz";
   if (fs::exists(npz)) {
     io::PointCloud c = io::read_point_cloud(npz);
-    c.coords = io::shapetalk_to_pointe(c.coords);
+    c.coords = geometry::shapetalk_to_pointe(c.coords);
     a.render_options.width = a.render_options.height = 256;
     const double s = a.clip_sim(a.render(c), "a chair");
     EXPECT_TRUE(std::isfinite(s));

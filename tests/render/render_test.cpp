@@ -8,7 +8,7 @@
 #include <fstream>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/render/png.hpp"
 #include "blendedpc/render/render.hpp"
@@ -267,7 +267,7 @@ TEST(Render, RealChairFillsTheFrameUpright) {
   auto npz = bpc::testing::fixtures_dir() / "shapetalk/chair/ShapeNet/4c97f421c4ea4396d8ac5d7ad0953104.npz";
   if (!std::filesystem::exists(npz)) GTEST_SKIP() << "not present: " << npz;
   PointCloud c = bpc::io::read_point_cloud(npz);
-  c.coords = bpc::io::shapetalk_to_pointe(c.coords);
+  c.coords = bpc::geometry::shapetalk_to_pointe(c.coords);
   RenderOptions o;
   o.width = o.height = 256;
   Image im = bpc::render::render_point_cloud(c, o);

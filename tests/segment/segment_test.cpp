@@ -9,9 +9,9 @@
 #include <random>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/fps.hpp"
+#include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/npy.hpp"
-#include "blendedpc/segment/kdtree.hpp"
+#include "blendedpc/geometry/kdtree.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
@@ -33,11 +33,11 @@ Points random_points(int n, uint64_t seed, float sigma = 0.3f) {
 TEST(SegmentFrames, PointEToShapeTalkNegatesXThenTakesColumns120) {
   Points p(1, 3);
   p << 1, 2, 3;  // Point-E (x, y, z)
-  Points s = bpc::io::pointe_to_shapetalk(p);
+  Points s = bpc::geometry::pointe_to_shapetalk(p);
   EXPECT_EQ(s(0, 0), 2);
   EXPECT_EQ(s(0, 1), 3);
   EXPECT_EQ(s(0, 2), -1);
-  Points back = bpc::io::shapetalk_to_pointe(s);
+  Points back = bpc::geometry::shapetalk_to_pointe(s);
   EXPECT_EQ(back, p);
 }
 
@@ -110,7 +110,7 @@ TEST(SegmentLabels, SanityCheckRejectsALabelOutsideTheCategoryTable) {
 TEST(KdTree, NearestMatchesBruteForceIncludingDuplicatesAndTies) {
   Points pts = random_points(5000, 7);
   for (int i = 0; i < 200; ++i) pts.row(4000 + i) = pts.row(i);  // duplicates: lowest index wins
-  KdTree3 tree(pts);
+  bpc::geometry::KdTree3 tree(pts);
   Points q = random_points(2000, 8, 0.35f);
   for (int i = 0; i < 100; ++i) q.row(i) = pts.row(4000 + i);
   for (int i = 0; i < q.rows(); ++i) {
@@ -127,7 +127,7 @@ TEST(KdTree, NearestMatchesBruteForceIncludingDuplicatesAndTies) {
   }
   Points one(1, 3);
   one << 1, 2, 3;
-  EXPECT_EQ(KdTree3(one).nearest(Eigen::Vector3f(9, 9, 9)), 0);
+  EXPECT_EQ(bpc::geometry::KdTree3(one).nearest(Eigen::Vector3f(9, 9, 9)), 0);
 }
 
 TEST(SegmentLabels, TransferIsIdentityOnTheSameCloudAndIndicesPartitionIt) {
@@ -178,11 +178,11 @@ TEST(SegmentRealData, FrameConversionAndTransferReproduceGroundTruthOnTheFpsSubs
   for (int l : chair.labels) ASSERT_TRUE(l >= 0 && l < cat.num_parts()) << l;
 
   // BlendedPC's input path: ShapeTalk -> Point-E frame, FPS 4096 then 1024.
-  Points pointe = bpc::io::shapetalk_to_pointe(chair.shapetalk);
-  auto i4096 = bpc::io::farthest_point_sample(pointe, 4096, 0);
+  Points pointe = bpc::geometry::shapetalk_to_pointe(chair.shapetalk);
+  auto i4096 = bpc::geometry::farthest_point_sample(pointe, 4096, 0);
   Points p4096(4096, 3);
   for (int i = 0; i < 4096; ++i) p4096.row(i) = pointe.row(i4096[i]);
-  auto i1024 = bpc::io::farthest_point_sample(p4096, 1024, 0);
+  auto i1024 = bpc::geometry::farthest_point_sample(p4096, 1024, 0);
   Points p1024(1024, 3);
   std::vector<int> gt1024(1024), gt4096(4096);
   for (int i = 0; i < 4096; ++i) gt4096[i] = chair.labels[i4096[i]];
@@ -193,7 +193,7 @@ TEST(SegmentRealData, FrameConversionAndTransferReproduceGroundTruthOnTheFpsSubs
 
   // "Segment" a labelled copy of the full cloud (labels given: the ground truth),
   // then map the subset back to the ShapeTalk frame and transfer by nearest neighbour.
-  auto labels1024 = transfer_labels(chair.shapetalk, chair.labels, bpc::io::pointe_to_shapetalk(p1024));
+  auto labels1024 = transfer_labels(chair.shapetalk, chair.labels, bpc::geometry::pointe_to_shapetalk(p1024));
   const double acc = agreement(labels1024, gt1024);
   std::printf("[ real ] GT labels through frame map + kd-tree transfer onto the 1024 FPS points: %.2f %%\n",
               100 * acc);

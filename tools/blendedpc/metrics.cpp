@@ -32,7 +32,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
@@ -64,7 +64,7 @@ struct MetricsOptions {
 
 io::Coords to_shapetalk(const io::Coords& c, const std::string& frame, const std::string& what) {
   if (frame == "shapetalk") return c;
-  if (frame == "pointe") return io::pointe_to_shapetalk(c);
+  if (frame == "pointe") return geometry::pointe_to_shapetalk(c);
   throw InputError(what, "frame '" + frame + "', expected shapetalk or pointe");
 }
 
@@ -163,8 +163,8 @@ int run_metrics(const MetricsOptions& o) {
     skipped["lgd"] = "no --mask and no segmenter " + seg_path.string();
   } else {
     auto seg = segment::load_segmenter(models, category);
-    labels_s = segment::segment_pointcloud(seg, category, io::shapetalk_to_pointe(src)).labels;
-    labels_e = segment::segment_pointcloud(seg, category, io::shapetalk_to_pointe(edt)).labels;
+    labels_s = segment::segment_pointcloud(seg, category, geometry::shapetalk_to_pointe(src)).labels;
+    labels_e = segment::segment_pointcloud(seg, category, geometry::shapetalk_to_pointe(edt)).labels;
     label_source = seg_path.string();
     if (!o.part.empty() || !o.prompt.empty()) {
       auto choice = segment::resolve_part(category, o.prompt, o.part);
@@ -250,8 +250,8 @@ int run_metrics(const MetricsOptions& o) {
     files.clip = clip_path;
     auto scorer = metrics::ClipScorer::load(files);
     io::PointCloud ps, pe;
-    ps.coords = io::shapetalk_to_pointe(src_full);
-    pe.coords = io::shapetalk_to_pointe(edt_full);
+    ps.coords = geometry::shapetalk_to_pointe(src_full);
+    pe.coords = geometry::shapetalk_to_pointe(edt_full);
     auto img_s = scorer.render(ps), img_e = scorer.render(pe);
     const std::string descriptive = metrics::descriptive_prompt(o.prompt, category);
     const std::string general = metrics::general_prompt(category);

@@ -8,7 +8,7 @@
 #include <memory>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/render/png.hpp"
 #include "blendedpc/render/render.hpp"
@@ -63,7 +63,7 @@ int run_render(const RenderCliOptions& o) {
   render::Fit fit;
   for (size_t i = 0; i < o.in.size(); ++i) {
     io::PointCloud cloud = io::read_point_cloud(o.in[i]);
-    if (o.frame == "shapetalk") cloud.coords = io::shapetalk_to_pointe(cloud.coords);
+    if (o.frame == "shapetalk") cloud.coords = geometry::shapetalk_to_pointe(cloud.coords);
     if (o.fit > 0.f) {
       if (i == 0 || !o.same_frame) fit = render::fit_to_radius(cloud.coords, o.fit);
       render::apply_fit(cloud.coords, fit);

@@ -6,8 +6,8 @@
 #include <memory>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/fps.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/fps.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/segment/segment.hpp"
 #include "cli.hpp"
@@ -44,11 +44,11 @@ int run_segment(const SegmentOptions& o) {
   segment::check_points(cloud.coords, o.in);
 
   // segment_pointcloud takes the Point-E frame (as BlendedPC holds clouds).
-  segment::Points pointe = o.up == "y" ? io::shapetalk_to_pointe(cloud.coords) : cloud.coords;
+  segment::Points pointe = o.up == "y" ? geometry::shapetalk_to_pointe(cloud.coords) : cloud.coords;
   segment::Points to_segment = pointe;
   const bool subsampled = pointe.rows() > kSegmentPoints;
   if (subsampled) {
-    auto idx = io::farthest_point_sample(pointe, kSegmentPoints, io::fps_start_index(pointe.rows(), o.seed));
+    auto idx = geometry::farthest_point_sample(pointe, kSegmentPoints, geometry::fps_start_index(pointe.rows(), o.seed));
     to_segment.resize(kSegmentPoints, 3);
     for (int i = 0; i < kSegmentPoints; ++i) to_segment.row(i) = pointe.row(idx[i]);
   }

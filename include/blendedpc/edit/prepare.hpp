@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/point_cloud.hpp"
 
 namespace bpc::edit {
@@ -24,7 +24,7 @@ std::string frame_description(InputFrame f);
 
 struct Prepared {
   int64_t source_points = 0;
-  io::Normalization norm;           // source frame -> normalised (before the axis map)
+  geometry::Normalization norm;           // source frame -> normalised (before the axis map)
   InputFrame frame = InputFrame::y_up;
   io::Coords fps_coords;            // the 4096 (or all, if fewer) FPS points, Point-E frame
   std::vector<int> fps_indices;     // into the source cloud
@@ -41,10 +41,6 @@ struct Prepared {
 // normalisation instead of computing one (an earlier edit's, so a chained edit
 // keeps the original frame and scale); ignored for ShapeTalk NPZ frames.
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
-                       int64_t start_second, const io::Normalization* fixed = nullptr);
-
-// ShapeTalk's radius: the scale every non-ShapeTalk input is brought to
-// (ShapeTalk clouds lie in a sphere of radius ~0.37-0.42).
-inline constexpr float kShapeTalkRadius = 0.4f;
+                       int64_t start_second, const geometry::Normalization* fixed = nullptr);
 
 }  // namespace bpc::edit

@@ -53,7 +53,7 @@ struct InputShape {
   InputFrame frame = InputFrame::y_up;
   // Set when the input is an earlier edit's output (a folder or a file beside
   // its metadata.json): its frame and scale are reused, not recomputed.
-  std::optional<io::Normalization> fixed_normalization;
+  std::optional<geometry::Normalization> fixed_normalization;
   nlohmann::ordered_json chain = nlohmann::ordered_json::array();  // earlier edits, oldest first
   std::string chained_category;  // the earlier edit's category
   InputReadOptions read;         // how it was read (recorded in metadata)

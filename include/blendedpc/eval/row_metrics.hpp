@@ -7,7 +7,7 @@
 // Both clouds are in the ShapeTalk frame, unnormalised (edit/session.hpp maps
 // its outputs back to the input's frame; changeit3d evaluate_change_it_3d.py: no normalisation before GD).
 // Every metric uses both clouds farthest-point-sampled to 2048 points
-// (metrics::fps_downsample, start from io::fps_start_index(N, seed)), as the
+// (metrics::fps_downsample, start from geometry::fps_start_index(N, seed)), as the
 // paper does for every method:
 //   gd             Chamfer (ChangeIt3D's union mean of squared NN distances) x 1000
 //   lgd            the paper's l-GD: Chamfer outside the edited part x 1000, the

@@ -16,7 +16,7 @@
 //
 // Rendering: render::render_point_cloud with `render_options` (BlendedPC's
 // camera, 740 x 740 by default) of a cloud in the Point-E frame; callers
-// holding ShapeTalk-frame clouds map them with io::shapetalk_to_pointe.
+// holding ShapeTalk-frame clouds map them with geometry::shapetalk_to_pointe.
 #include <filesystem>
 #include <memory>
 #include <string>

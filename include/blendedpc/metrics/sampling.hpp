@@ -53,7 +53,7 @@ std::vector<int64_t> uniform_subsample_indices(int64_t n_points, int64_t n_sampl
 io::Coords uniform_subsample(const io::Coords& coords, int64_t n_samples, uint32_t seed = kChangeIt3dSeed);
 
 // The paper's preparation for GD / l-GD: farthest-point-sample to n points
-// (Point-E's FPS, start index from io::fps_start_index(N, seed)); a cloud with
+// (Point-E's FPS, start index from geometry::fps_start_index(N, seed)); a cloud with
 // at most n points is returned unchanged.
 io::Coords fps_downsample(const io::Coords& coords, int n = kMetricPoints, uint64_t seed = 0);
 // The FPS indices themselves (identity 0..N-1 when N <= n).

@@ -2,7 +2,7 @@
 // A deterministic point-splatting renderer for previews and the CLIP metrics.
 //
 // Inputs:  a PointCloud in the Point-E frame (Z up; ShapeTalk's Y-up clouds
-//          are mapped with io::shapetalk_to_pointe first), at ShapeTalk's
+//          are mapped with geometry::shapetalk_to_pointe first), at ShapeTalk's
 //          scale (radius ~0.4), optional RGB in 0..1.
 // Outputs: an RGB Image, white background.
 //

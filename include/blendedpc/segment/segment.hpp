@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/pointnet.hpp"
 
@@ -20,11 +20,11 @@ namespace bpc::segment {
 // max-pool feature and the unit-sphere normalisation describe no shape.
 inline constexpr int kMinSegmentPoints = 16;
 
-// Frames: io::pointe_to_shapetalk ((x, y, z) <- (P_y, P_z, -P_x)) and
-// io::shapetalk_to_pointe (P = (-z, x, y)), blendedpc/io/frames.hpp.
+// Frames: geometry::pointe_to_shapetalk ((x, y, z) <- (P_y, P_z, -P_x)) and
+// geometry::shapetalk_to_pointe (P = (-z, x, y)), blendedpc/geometry/frames.hpp.
 
 // Centre by the mean and divide by the max L2 norm, in upstream's order of
-// operations (pc - mean, then pc / max_norm; io::unit_sphere_normalization
+// operations (pc - mean, then pc / max_norm; geometry::unit_sphere_normalization
 // multiplies by the reciprocal). InputError when all points coincide.
 Points center_unit_sphere_mean(const Points& p);
 

@@ -1,5 +1,5 @@
 // Static 3-D kd-tree: median splits on the widest axis, leaves of <= 8 points.
-#include "blendedpc/segment/kdtree.hpp"
+#include "blendedpc/geometry/kdtree.hpp"
 
 #include <algorithm>
 #include <limits>
@@ -7,7 +7,7 @@
 
 #include "blendedpc/core/error.hpp"
 
-namespace bpc::segment {
+namespace bpc::geometry {
 
 namespace {
 constexpr int kLeafSize = 8;
@@ -84,4 +84,4 @@ int KdTree3::nearest(const Eigen::Vector3f& q, float* dist2) const {
   return best;
 }
 
-}  // namespace bpc::segment
+}  // namespace bpc::geometry

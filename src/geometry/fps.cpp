@@ -1,4 +1,4 @@
-#include "blendedpc/io/fps.hpp"
+#include "blendedpc/geometry/fps.hpp"
 
 #include <cmath>
 #include <random>
@@ -9,7 +9,7 @@
 // from fusing the multiply-adds we want unfused.
 #pragma GCC optimize("fp-contract=off")
 
-namespace bpc::io {
+namespace bpc::geometry {
 
 std::vector<int> farthest_point_sample(const Coords& coords, int k, int64_t start_index) {
   const int64_t n = coords.rows();
@@ -65,4 +65,4 @@ int64_t fps_start_index(int64_t n, uint64_t seed) {
   return dist(rng);
 }
 
-}  // namespace bpc::io
+}  // namespace bpc::geometry

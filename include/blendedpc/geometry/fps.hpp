@@ -11,9 +11,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/geometry/coords.hpp"
 
-namespace bpc::io {
+namespace bpc::geometry {
 
 std::vector<int> farthest_point_sample(const Coords& coords, int k, int64_t start_index);
 
@@ -21,4 +21,4 @@ std::vector<int> farthest_point_sample(const Coords& coords, int k, int64_t star
 // random.randrange; pass a recorded index instead to reproduce an upstream run).
 int64_t fps_start_index(int64_t n, uint64_t seed);
 
-}  // namespace bpc::io
+}  // namespace bpc::geometry

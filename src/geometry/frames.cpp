@@ -1,4 +1,4 @@
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -6,7 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 
-namespace bpc::io {
+namespace bpc::geometry {
 
 // P = (-z, x, y): permute to (z, x, y), then negate x; point_e/util/point_cloud.py load_shapetalk
 Coords shapetalk_to_pointe(const Coords& s) {
@@ -73,4 +73,4 @@ Normalization unit_sphere_normalization(const Coords& coords, Centering centerin
   return n;
 }
 
-}  // namespace bpc::io
+}  // namespace bpc::geometry

@@ -7,12 +7,16 @@
 // input's frame: normalized = (p - center) * scale, original = normalized / scale + center.
 #include <Eigen/Core>
 
-#include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/geometry/coords.hpp"
 
-namespace bpc::io {
+namespace bpc::geometry {
 
 Coords shapetalk_to_pointe(const Coords& shapetalk);
 Coords pointe_to_shapetalk(const Coords& pointe);
+
+// ShapeTalk's radius: the scale every non-ShapeTalk input is brought to
+// (ShapeTalk clouds lie in a sphere of radius ~0.37-0.42).
+inline constexpr float kShapeTalkRadius = 0.4f;
 
 enum class Centering { Mean, BoundingBox };
 
@@ -39,4 +43,4 @@ Normalization unit_sphere_normalization(const Coords& coords, Centering centerin
 // Bounding box of the coords (min per axis, max per axis).
 void bounding_box(const Coords& coords, Eigen::Vector3f* min, Eigen::Vector3f* max);
 
-}  // namespace bpc::io
+}  // namespace bpc::geometry

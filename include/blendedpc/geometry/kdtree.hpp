@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace bpc::segment {
+namespace bpc::geometry {
 
 class KdTree3 {
  public:
@@ -33,4 +33,4 @@ class KdTree3 {
   std::vector<Node> nodes_;
 };
 
-}  // namespace bpc::segment
+}  // namespace bpc::geometry
