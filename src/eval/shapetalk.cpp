@@ -6,7 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
-#include "blendedpc/segment/csv.hpp"
+#include "blendedpc/io/csv.hpp"
 #include "blendedpc/segment/parts.hpp"
 
 namespace bpc::eval {
@@ -27,7 +27,7 @@ std::string lower(std::string s) {
   return s;
 }
 
-std::string cell_or_empty(const segment::CsvTable& t, size_t r, const std::string& name) {
+std::string cell_or_empty(const io::CsvTable& t, size_t r, const std::string& name) {
   return t.has_column(name) ? t.rows[r][t.column(name)] : std::string();
 }
 
@@ -44,7 +44,7 @@ std::string stable_row_id(const std::string& csv_name, int64_t csv_row, const st
 }
 
 namespace {
-std::vector<ShapeTalkRow> rows_of_table(const segment::CsvTable& t, const std::string& name,
+std::vector<ShapeTalkRow> rows_of_table(const io::CsvTable& t, const std::string& name,
                                         const std::string& prompt_column, const std::string& split_column) {
   // column() throws InputError naming the file and the column.
   const size_t c_uid = t.column("source_uid");
@@ -77,14 +77,14 @@ std::vector<ShapeTalkRow> rows_of_table(const segment::CsvTable& t, const std::s
 
 std::vector<ShapeTalkRow> read_shapetalk_csv(const fs::path& path, const std::string& prompt_column,
                                              const std::string& split_column) {
-  return rows_of_table(segment::read_csv(path), path.filename().string(), prompt_column, split_column);
+  return rows_of_table(io::read_csv(path), path.filename().string(), prompt_column, split_column);
 }
 
 std::vector<ShapeTalkRow> select_rows(const std::vector<fs::path>& files, const RowSelection& sel,
                                       const std::string& prompt_column) {
   std::vector<ShapeTalkRow> out;
   for (const auto& f : files) {
-    segment::CsvTable t = segment::read_csv(f);
+    io::CsvTable t = io::read_csv(f);
     if (!sel.split.empty()) (void)t.column(sel.split_column);  // InputError naming the file and column
     std::vector<ShapeTalkRow> rows = rows_of_table(t, f.filename().string(), prompt_column, sel.split_column);
     for (size_t r = 0; r < rows.size(); ++r) {

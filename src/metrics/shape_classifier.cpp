@@ -10,7 +10,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/random.hpp"
 #include "blendedpc/nn/ops.hpp"
-#include "blendedpc/weights/batchnorm.hpp"
+#include "blendedpc/nn/batchnorm.hpp"
 
 namespace bpc::metrics {
 
@@ -25,7 +25,7 @@ constexpr int kConvIndex[5] = {0, 3, 6, 9, 12};  // Sequential slots: conv, bn, 
 constexpr int kFc1 = 512, kFc2 = 256;
 
 BatchNormEval load_bn(const SafeTensorsFile& f, const std::string& p, int c) {
-  const auto stats = weights::load_batchnorm(f, p, c);
+  const auto stats = nn::load_batchnorm(f, p, c);
   BatchNormEval bn;
   bn.scale.resize(c);
   bn.shift.resize(c);

@@ -8,7 +8,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/random.hpp"
 #include "blendedpc/segment/parts.hpp"
-#include "blendedpc/weights/batchnorm.hpp"
+#include "blendedpc/nn/batchnorm.hpp"
 
 namespace bpc::segment {
 
@@ -30,7 +30,7 @@ Dense load_dense(const SafeTensorsFile& f, const std::string& name, int out, int
   d.weight = Eigen::Map<const RowMatrix>(w.data, out, in);
   d.bias = Eigen::Map<const Eigen::VectorXf>(b.data, out);
   if (!bn.empty()) {
-    const auto stats = weights::load_batchnorm(f, bn, out);
+    const auto stats = nn::load_batchnorm(f, bn, out);
     for (int o = 0; o < out; ++o) {
       const double s = stats.scale[o];
       d.weight.row(o) *= static_cast<float>(s);

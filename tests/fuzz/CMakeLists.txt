@@ -18,7 +18,7 @@ if(BLENDEDPC_FUZZ)
     ${PROJECT_SOURCE_DIR}/src/core/fileutil.cpp ${PROJECT_SOURCE_DIR}/src/core/json.cpp
     ${PROJECT_SOURCE_DIR}/src/weights/safetensors.cpp
     ${PROJECT_SOURCE_DIR}/src/text/tokenizer.cpp ${PROJECT_SOURCE_DIR}/src/text/unicode_tables.cpp
-    ${PROJECT_SOURCE_DIR}/src/segment/csv.cpp ${PROJECT_SOURCE_DIR}/src/segment/parts.cpp
+    ${PROJECT_SOURCE_DIR}/src/segment/parts.cpp
     ${PROJECT_SOURCE_DIR}/src/eval/shapetalk.cpp)
   file(GLOB io_srcs ${PROJECT_SOURCE_DIR}/src/io/*.cpp)
   add_library(bpc_fuzz_parsers STATIC ${parser_srcs} ${io_srcs})

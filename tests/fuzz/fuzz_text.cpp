@@ -1,4 +1,4 @@
-// Fuzz targets of the text inputs: the ShapeTalk CSV reader (src/segment/csv.cpp,
+// Fuzz targets of the text inputs: the ShapeTalk CSV reader (src/io/csv.cpp,
 // src/eval/shapetalk.cpp) and the prompt tokenizer (src/text/tokenizer.cpp).
 #include <unistd.h>
 
@@ -8,7 +8,7 @@
 #include <string_view>
 
 #include "blendedpc/eval/shapetalk.hpp"
-#include "blendedpc/segment/csv.hpp"
+#include "blendedpc/io/csv.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "fuzz_target.hpp"
 
@@ -17,7 +17,7 @@ std::string_view text_of(const uint8_t* data, size_t size) { return {reinterpret
 }  // namespace
 
 BPC_FUZZ_TARGET(csv) {
-  const auto t = bpc::segment::parse_csv(std::string(text_of(data, size)), "fuzz.csv");
+  const auto t = bpc::io::parse_csv(std::string(text_of(data, size)), "fuzz.csv");
   for (const char* c : {"source_uid", "utterance"})
     if (t.has_column(c))
       for (size_t r = 0; r < t.rows.size(); ++r) (void)t.at(r, c);

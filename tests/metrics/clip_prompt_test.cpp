@@ -5,7 +5,7 @@
 #include <set>
 
 #include "blendedpc/metrics/clip_score.hpp"
-#include "blendedpc/segment/csv.hpp"
+#include "blendedpc/io/csv.hpp"
 #include "testing/testing.hpp"
 
 using bpc::metrics::descriptive_prompt;
@@ -97,7 +97,7 @@ TEST(DescriptivePrompt, RealShapeTalkRowsGiveTargetDescriptions) {
   int rows = 0, exact = 0;
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
     if (e.path().extension() != ".csv") continue;
-    auto t = bpc::segment::read_csv(e.path());
+    auto t = bpc::io::read_csv(e.path());
     if (!t.has_column("utterance_spelled") || !t.has_column("source_object_class")) continue;
     for (size_t r = 0; r < t.rows.size(); ++r) {
       const std::string& cls = t.at(r, "source_object_class");

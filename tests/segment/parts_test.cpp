@@ -7,11 +7,14 @@
 #include <cmath>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/segment/csv.hpp"
+#include "blendedpc/io/csv.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::segment;
+using bpc::io::CsvTable;
+using bpc::io::parse_csv;
+using bpc::io::read_csv;
 using bpc::testing::error_message;
 
 namespace {

@@ -1,12 +1,12 @@
-#include "blendedpc/weights/batchnorm.hpp"
+#include "blendedpc/nn/batchnorm.hpp"
 
 #include <cmath>
 
 #include "blendedpc/core/error.hpp"
 
-namespace bpc::weights {
+namespace bpc::nn {
 
-BatchNormStats load_batchnorm(const SafeTensorsFile& f, const std::string& prefix, int channels, double eps) {
+BatchNormStats load_batchnorm(const weights::SafeTensorsFile& f, const std::string& prefix, int channels, double eps) {
   auto gamma = f.floats(prefix + ".weight", {channels});
   auto beta = f.floats(prefix + ".bias", {channels});
   auto mean = f.floats(prefix + ".running_mean", {channels});
@@ -30,4 +30,4 @@ BatchNormStats load_batchnorm(const SafeTensorsFile& f, const std::string& prefi
   return bn;
 }
 
-}  // namespace bpc::weights
+}  // namespace bpc::nn

@@ -6,7 +6,7 @@
 
 #include "blendedpc/weights/safetensors.hpp"
 
-namespace bpc::weights {
+namespace bpc::nn {
 
 // y = (x - mean) * scale + beta with scale = gamma / sqrt(var + eps), in double.
 struct BatchNormStats {
@@ -18,7 +18,7 @@ struct BatchNormStats {
 // and marks <prefix>.num_batches_tracked (a training counter) as read when present.
 // eps: torch.nn.BatchNorm1d's default 1e-5. Throws InputError naming the file and
 // tensor on a wrong shape or a negative or NaN variance.
-BatchNormStats load_batchnorm(const SafeTensorsFile& f, const std::string& prefix, int channels,
+BatchNormStats load_batchnorm(const weights::SafeTensorsFile& f, const std::string& prefix, int channels,
                               double eps = 1e-5);
 
-}  // namespace bpc::weights
+}  // namespace bpc::nn

@@ -1,10 +1,10 @@
 // RFC 4180 CSV reader.
-#include "blendedpc/segment/csv.hpp"
+#include "blendedpc/io/csv.hpp"
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
 
-namespace bpc::segment {
+namespace bpc::io {
 
 size_t CsvTable::column(const std::string& name) const {
   for (size_t i = 0; i < header.size(); ++i)
@@ -104,4 +104,4 @@ CsvTable parse_csv(const std::string& text, const std::string& subject) {
 
 CsvTable read_csv(const std::filesystem::path& path) { return parse_csv(read_file_text(path), path.string()); }
 
-}  // namespace bpc::segment
+}  // namespace bpc::io

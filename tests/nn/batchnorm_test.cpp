@@ -1,4 +1,4 @@
-#include "blendedpc/weights/batchnorm.hpp"
+#include "blendedpc/nn/batchnorm.hpp"
 
 #include <cmath>
 #include <limits>
@@ -7,7 +7,9 @@
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
-using namespace bpc::weights;
+using namespace bpc::nn;
+using bpc::weights::SafeTensorsFile;
+using bpc::weights::SafeTensorsWriter;
 
 namespace {
 

@@ -3,14 +3,12 @@
 // fields optionally in double quotes, "" inside quotes is one quote, quoted
 // fields may hold commas and line breaks; CRLF or LF line ends; a UTF-8 BOM is
 // skipped. Columns are looked up by header name because the real files order
-// their last columns differently. Lives in segment
-// (prompt -> part tests need it); eval reaches it through its dependency on
-// segment.
+// their last columns differently.
 #include <filesystem>
 #include <string>
 #include <vector>
 
-namespace bpc::segment {
+namespace bpc::io {
 
 struct CsvTable {
   std::string subject;  // file name (or "<text>") for error messages
@@ -31,4 +29,4 @@ struct CsvTable {
 CsvTable parse_csv(const std::string& text, const std::string& subject = "<text>");
 CsvTable read_csv(const std::filesystem::path& path);
 
-}  // namespace bpc::segment
+}  // namespace bpc::io
