@@ -907,7 +907,7 @@ def cmd_clip(args):
         config.update(vcfg)
         # openai/CLIP build_model: vision_heads = vision_width // 64
         config["vision_heads"] = args.vision_heads or hf_heads or vcfg["vision_width"] // 64
-    # The C++ encoders (text/clip_text.cpp, metrics/clip_vision.cpp) read one config "heads",
+    # The C++ encoders (model/clip_text.cpp, model/clip_vision.cpp) read one config "heads",
     # falling back to width / 64 (build_model's rule) when it is absent.
     if want_text and not want_vision:
         config["heads"] = config["text_heads"]

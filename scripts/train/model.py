@@ -577,7 +577,7 @@ def segmenter_input(shapetalk_points):
 
 # ---------------------------------------------------------------------------------------------
 # PointNet shape classifier (changeit3d PointcloudClassifier, describe_pc_clf defaults; the engine's
-# src/metrics/shape_classifier.cpp)
+# src/model/shape_classifier.cpp)
 
 CLS_CONV_DIMS = [3, 64, 64, 128, 128, 1024]
 

@@ -23,7 +23,7 @@
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/render/png.hpp"
 #include "blendedpc/render/render.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 
 namespace bpc::edit {
@@ -163,11 +163,11 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   check_output_dir(out, false);
   std::vector<float> text;
   {
-    text::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_path));
+    model::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_path));
     const std::string merges = clip.embedded_merges();
     if (merges.empty()) throw InputError(clip_path.string(), "has no embedded tokenizer merges (tensor 'bpe_merges')");
     text::Tokenizer tok = text::Tokenizer::from_merges_text(merges, -1, clip_path.string());
-    text = text::l2_normalized(clip.encode(tok.tokenize(o.prompt, clip.config().context)));
+    text = model::l2_normalized(clip.encode(tok.tokenize(o.prompt, clip.config().context)));
   }
   if (int(text.size()) != base.config().clip_dim)
     throw InputError(clip_path.string(), "embeds to " + std::to_string(text.size()) + " values; the base model expects " +

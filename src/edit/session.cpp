@@ -14,11 +14,11 @@
 #include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/point_values.hpp"
 #include "blendedpc/io/read.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -48,7 +48,7 @@ fs::path require_model(const fs::path& dir, const std::string& name, const std::
 }
 
 // Shape classifiers a models folder may hold, in the order they are tried.
-const char* const kClassifierFiles[] = {metrics::kShapeClassifierFile, "pointnet-cls-furniture.safetensors"};
+const char* const kClassifierFiles[] = {model::kShapeClassifierFile, "pointnet-cls-furniture.safetensors"};
 
 }  // namespace
 
@@ -155,11 +155,11 @@ struct EditSession::Impl {
   std::map<std::string, std::unique_ptr<model::InpaintE>> inpaint;  // by category
   std::unique_ptr<model::Upsampler> upsampler;
   bool upsampler_looked = false;
-  std::unique_ptr<text::ClipTextEncoder> clip;
+  std::unique_ptr<model::ClipTextEncoder> clip;
   std::unique_ptr<text::Tokenizer> tokenizer;
   fs::path clip_path;
   std::map<std::string, std::unique_ptr<segment::PointNetSeg>> segmenters;
-  std::unique_ptr<metrics::ShapeClassifier> classifier;
+  std::unique_ptr<model::ShapeClassifier> classifier;
   fs::path classifier_path;
   bool classifier_looked = false;
   std::unique_ptr<model::SdfModel> sdf;
@@ -200,7 +200,7 @@ struct EditSession::Impl {
   void load_text() {
     if (clip) return;
     clip_path = require_model(opt.models_dir, "clip-vit-l14-text.safetensors");
-    clip = std::make_unique<text::ClipTextEncoder>(weights::SafeTensorsFile::open(clip_path));
+    clip = std::make_unique<model::ClipTextEncoder>(weights::SafeTensorsFile::open(clip_path));
     ++counters.model_loads;
     std::string merges = clip->embedded_merges();
     if (merges.empty())
@@ -218,13 +218,13 @@ struct EditSession::Impl {
     ++counters.model_loads;
     return *segmenters.emplace(category, std::move(m)).first->second;
   }
-  metrics::ShapeClassifier* shape_classifier() {
+  model::ShapeClassifier* shape_classifier() {
     if (!classifier_looked) {
       classifier_looked = true;
       for (const char* name : kClassifierFiles) {
         fs::path p = opt.models_dir / name;
         if (fs::exists(p)) {
-          classifier = std::make_unique<metrics::ShapeClassifier>(metrics::ShapeClassifier::load(p));
+          classifier = std::make_unique<model::ShapeClassifier>(model::ShapeClassifier::load(p));
           classifier_path = p;
           ++counters.model_loads;
           break;
@@ -271,7 +271,7 @@ PreparedShape EditSession::prepare(const InputShape& in, uint64_t seed, const st
   } else if (std::string c = category_from_path(in.path); !c.empty()) {
     s.category = c;
     s.category_rule = "the path '" + in.path.string() + "'";
-  } else if (metrics::ShapeClassifier* clf = m_->shape_classifier()) {
+  } else if (model::ShapeClassifier* clf = m_->shape_classifier()) {
     // The classifier sees a ShapeTalk-frame cloud (it normalises it itself), FPS'd to 2048 points.
     io::Coords st = in.frame == InputFrame::z_up ? geometry::pointe_to_shapetalk(in.cloud.coords) : in.cloud.coords;
     const int k = int(std::min<int64_t>(st.rows(), 2048));
@@ -401,7 +401,7 @@ const std::vector<float>& EditSession::encode_prompt(const std::string& text) {
   auto it = m_->prompts.find(text);
   if (it != m_->prompts.end()) return it->second;
   m_->load_text();
-  auto v = text::l2_normalized(m_->clip->encode(m_->tokenizer->tokenize(text, m_->clip->config().context)));
+  auto v = model::l2_normalized(m_->clip->encode(m_->tokenizer->tokenize(text, m_->clip->config().context)));
   return m_->prompts.emplace(text, std::move(v)).first->second;
 }
 

@@ -63,7 +63,7 @@ std::vector<Line> lines_for(const std::string& set_name, const std::vector<const
   std::map<std::string, Cell> fpd;
   if (!fpd_classes.empty() && !fa[0].empty()) {
     const Eigen::Index d = Eigen::Index(fa[0].size());
-    metrics::RowMatrixF A(Eigen::Index(fa.size()), d), B(Eigen::Index(fb.size()), d);
+    model::RowMatrixF A(Eigen::Index(fa.size()), d), B(Eigen::Index(fb.size()), d);
     bool same = true;
     for (size_t i = 0; i < fa.size(); ++i) {
       if (Eigen::Index(fa[i].size()) != d || Eigen::Index(fb[i].size()) != d) {

@@ -11,7 +11,7 @@
 #include "blendedpc/metrics/clip_score.hpp"
 #include "blendedpc/metrics/lgd.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
 
@@ -54,7 +54,7 @@ struct Lazy {
 struct RowMetrics::Models {
   std::map<std::string, Lazy<segment::PointNetSeg>> segmenters;            // per category
   std::map<std::string, Lazy<segment::PointNetSeg>> changeit3d_predictors;  // per class
-  Lazy<metrics::ShapeClassifier> classifier;
+  Lazy<model::ShapeClassifier> classifier;
   Lazy<std::shared_ptr<metrics::ClipScorer>> clip;
 };
 
@@ -155,9 +155,9 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
   // CD, and the FPD features.
   {
     auto& c = load_once(m_->classifier, [&](auto& slot) {
-      fs::path f = metrics::shape_classifier_path(dir_);
+      fs::path f = model::shape_classifier_path(dir_);
       if (!fs::exists(f)) throw InputError(f.string(), "not present (ShapeTalk's PointNet shape classifier)");
-      slot.value.emplace(metrics::ShapeClassifier::load(f));
+      slot.value.emplace(model::ShapeClassifier::load(f));
     });
     if (!c.value) {
       r.skipped["cd"] = "no shape classifier: " + c.why_not;

@@ -13,8 +13,8 @@ namespace bpc::metrics {
 
 // --- scorer ------------------------------------------------------------------
 
-ClipScorer::ClipScorer(std::shared_ptr<const ClipVisionEncoder> vision,
-                       std::shared_ptr<const text::ClipTextEncoder> text,
+ClipScorer::ClipScorer(std::shared_ptr<const model::ClipVisionEncoder> vision,
+                       std::shared_ptr<const model::ClipTextEncoder> text,
                        std::shared_ptr<const text::Tokenizer> tokenizer)
     : vision_(std::move(vision)), text_(std::move(text)), tokenizer_(std::move(tokenizer)) {
   if (!vision_ || !text_ || !tokenizer_) throw InputError("clip", "scorer needs a vision tower, a text tower and a tokenizer");
@@ -33,8 +33,8 @@ ClipScorer ClipScorer::load(const ClipModelFiles& files) {
     vf = weights::SafeTensorsFile::open(files.vision);
     tf = weights::SafeTensorsFile::open(files.text);
   }
-  auto vision = std::make_shared<ClipVisionEncoder>(vf, files.vision_heads, "auto");
-  auto text = std::make_shared<text::ClipTextEncoder>(tf, files.text_heads, "");
+  auto vision = std::make_shared<model::ClipVisionEncoder>(vf, files.vision_heads, "auto");
+  auto text = std::make_shared<model::ClipTextEncoder>(tf, files.text_heads, "");
   std::shared_ptr<text::Tokenizer> tok;
   const std::string merges = text->embedded_merges();
   if (!merges.empty())
@@ -68,11 +68,11 @@ std::vector<float> ClipScorer::text_features(const std::string& prompt) const {
 }
 
 std::vector<float> ClipScorer::image_embedding(const render::Image& image) const {
-  return text::l2_normalized(image_features(image));
+  return model::l2_normalized(image_features(image));
 }
 
 std::vector<float> ClipScorer::text_embedding(const std::string& prompt) const {
-  return text::l2_normalized(text_features(prompt));
+  return model::l2_normalized(text_features(prompt));
 }
 
 render::Image ClipScorer::render(const io::PointCloud& pointe_cloud) const {

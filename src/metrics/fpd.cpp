@@ -51,7 +51,7 @@ double trace_sqrt_product(const Eigen::MatrixXd& s1, const Eigen::MatrixXd& s2) 
 
 }  // namespace
 
-ActivationStatistics activation_statistics(const RowMatrixF& act) {
+ActivationStatistics activation_statistics(const model::RowMatrixF& act) {
   const Eigen::Index n = act.rows(), d = act.cols();
   if (n < 2)
     throw InputError("FPD", "needs at least 2 samples per set for a covariance (got " + std::to_string(n) + ")");
@@ -98,20 +98,20 @@ FrechetResult frechet_distance(const ActivationStatistics& a, const ActivationSt
   return frechet_distance(a.mu, a.sigma, b.mu, b.sigma, eps);
 }
 
-RowMatrixF fc2_features(const ShapeClassifier& clf, const std::vector<io::Coords>& clouds) {
-  RowMatrixF f(static_cast<Eigen::Index>(clouds.size()), 256);
+model::RowMatrixF fc2_features(const model::ShapeClassifier& clf, const std::vector<io::Coords>& clouds) {
+  model::RowMatrixF f(static_cast<Eigen::Index>(clouds.size()), 256);
   for (size_t i = 0; i < clouds.size(); ++i) f.row(static_cast<Eigen::Index>(i)) = clf.classify(clouds[i]).feat_fc2.transpose();
   return f;
 }
 
-FrechetResult fpd(const ShapeClassifier& clf, const std::vector<io::Coords>& set_a, const std::vector<io::Coords>& set_b) {
+FrechetResult fpd(const model::ShapeClassifier& clf, const std::vector<io::Coords>& set_a, const std::vector<io::Coords>& set_b) {
   auto sa = activation_statistics(fc2_features(clf, set_a));
   auto sb = activation_statistics(fc2_features(clf, set_b));
   return frechet_distance(sa, sb);
 }
 
-FpdPerClassResult fpd_per_class(const std::vector<std::string>& gt_classes, const RowMatrixF& feat_source,
-                                const RowMatrixF& feat_edited) {
+FpdPerClassResult fpd_per_class(const std::vector<std::string>& gt_classes, const model::RowMatrixF& feat_source,
+                                const model::RowMatrixF& feat_edited) {
   const size_t n = gt_classes.size();
   if (size_t(feat_source.rows()) != n || size_t(feat_edited.rows()) != n || feat_source.cols() != feat_edited.cols())
     throw InputError("FPD", "need one feature row per pair for source and edited");
@@ -136,7 +136,7 @@ FpdPerClassResult fpd_per_class(const std::vector<std::string>& gt_classes, cons
       r.pairs_skipped += m;
       continue;
     }
-    RowMatrixF fa(m, feat_source.cols()), fb(m, feat_edited.cols());
+    model::RowMatrixF fa(m, feat_source.cols()), fb(m, feat_edited.cols());
     for (int i = 0; i < m; ++i) {
       fa.row(i) = feat_source.row(rows[k][i]);
       fb.row(i) = feat_edited.row(rows[k][i]);

@@ -12,7 +12,7 @@
 #include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
 
@@ -133,7 +133,7 @@ io::Coords changeit3d_part_predictor_input(const io::Coords& shapetalk_points) {
   swapped.col(0) = shapetalk_points.col(0);
   swapped.col(1) = shapetalk_points.col(2);
   swapped.col(2) = shapetalk_points.col(1);
-  return center_in_unit_sphere(swapped);
+  return model::center_in_unit_sphere(swapped);
 }
 
 std::vector<int> changeit3d_predict_parts(const segment::PointNetSeg& predictor, const io::Coords& shapetalk_points) {

@@ -6,7 +6,7 @@
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/edit/prepare.hpp"
 #include "blendedpc/io/read.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "testing/testing.hpp"
 
@@ -64,13 +64,13 @@ TEST(PrepareOracle, PromptVectorsMatchTheOfficialRun) {
   auto cdesc = nlohmann::json::parse(read_file_text(root / "clip_text" / "fixture.json"));
   auto st = weights::SafeTensorsFile::open(root / "sampler" / "sampler.safetensors");
   auto tok = text::Tokenizer::from_merges_gz(root / "tokenizer" / "bpe_simple_vocab_16e6.txt.gz");
-  text::ClipTextEncoder enc(weights::SafeTensorsFile::open(root / "clip_text" / "model.safetensors"),
+  model::ClipTextEncoder enc(weights::SafeTensorsFile::open(root / "clip_text" / "model.safetensors"),
                             cdesc["config"]["heads"].get<int>());
   auto ref = st->floats("input.text_embeddings");
   const int d = int(ref.shape[1]);
   std::vector<std::string> prompts = {desc["config"]["sampler"]["copy_prompt"], desc["config"]["sampler"]["prompt"]};
   for (size_t i = 0; i < prompts.size(); ++i) {
-    auto v = text::l2_normalized(enc.encode(tok.tokenize(prompts[i], enc.config().context)));
+    auto v = model::l2_normalized(enc.encode(tok.tokenize(prompts[i], enc.config().context)));
     BPC_EXPECT_CLOSE("text_embeddings['" + prompts[i] + "']", v.data(), ref.data + i * d, size_t(d), 1e-4);
   }
 }

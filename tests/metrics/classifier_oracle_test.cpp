@@ -6,12 +6,13 @@
 
 #include "blendedpc/metrics/class_distortion.hpp"
 #include "blendedpc/metrics/fpd.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "metrics_test_util.hpp"
 
 namespace {
 
 using namespace bpc::metrics;
+using namespace bpc::model;
 using namespace bpc::metrics::test;
 using bpc::weights::SafeTensorsFile;
 

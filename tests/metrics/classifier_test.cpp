@@ -11,7 +11,7 @@
 #include "blendedpc/metrics/fpd.hpp"
 #include "blendedpc/metrics/lgd.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/pointnet.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
@@ -19,6 +19,7 @@
 namespace {
 
 using namespace bpc::metrics;
+using namespace bpc::model;
 using bpc::io::Coords;
 
 Coords random_cloud(int n, uint32_t seed) {

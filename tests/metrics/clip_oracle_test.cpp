@@ -11,7 +11,7 @@
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/clip_preprocess.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
+#include "blendedpc/model/clip_vision.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc;
@@ -128,7 +128,7 @@ TEST(ClipPreprocessOracle, PixelValuesAreBitExact) {
 
 TEST(ClipVisionOracle, ResidualStreamAndImageFeaturesMatch) {
   LOAD_OR_SKIP(fx);
-  metrics::ClipVisionEncoder enc(fx.vision_file, fx.vision_heads());
+  model::ClipVisionEncoder enc(fx.vision_file, fx.vision_heads());
   const auto& cfg = enc.config();
   const auto& c = fx.desc["config"]["clip"];
   EXPECT_EQ(cfg.width, c["width"].get<int>());
@@ -140,7 +140,7 @@ TEST(ClipVisionOracle, ResidualStreamAndImageFeaturesMatch) {
   EXPECT_EQ(cfg.embed_dim, c["embed_dim"].get<int>());
   fx.vision_file->require_all_used();
   for (int b = 0; b < fx.batch; ++b) {
-    metrics::ClipVisionDebug dbg;
+    model::ClipVisionDebug dbg;
     auto feats = enc.encode(fx.row(fx.clip, "pixel_values", b), &dbg);
     std::string s = "[";  // built by appends: "[" + ... trips GCC 12's false -Wrestrict (bug 105329)
     s += std::to_string(b);
@@ -162,7 +162,7 @@ TEST(ClipVisionOracle, ResidualStreamAndImageFeaturesMatch) {
                 fx.row(fx.debug, "vision.after_block_" + std::to_string(l), b));
     check_abs("vision.ln_post_cls" + s, dbg.ln_post_cls, fx.row(fx.debug, "vision.ln_post_cls", b));
     check_abs("image_features" + s, feats, fx.row(fx.clip, "image_features", b));
-    check_abs("image_embeds" + s, text::l2_normalized(feats), fx.row(fx.clip, "image_embeds", b));
+    check_abs("image_embeds" + s, model::l2_normalized(feats), fx.row(fx.clip, "image_embeds", b));
   }
 }
 

@@ -23,7 +23,7 @@
 #include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/kernel_path.hpp"
 #include "blendedpc/nn/ops.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tiny_clip.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/core/error.hpp"
@@ -439,7 +439,7 @@ int run_bench(const BenchOptions& o) {
     // small BPE vocabulary, as only the prompt's embedding rows are touched
     // anyway), loaded and run on two prompts and kept for the edit, so the
     // peak RSS counts all three models.
-    text::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_tmp));
+    model::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_tmp));
     fs::remove(clip_tmp);  // stays mapped until the encoder goes
     {
       text::Tokenizer tok = text::Tokenizer::from_merges_text(clip.embedded_merges(), -1, clip_tmp.string());

@@ -42,7 +42,7 @@
 #include "blendedpc/metrics/fpd.hpp"
 #include "blendedpc/metrics/lgd.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
 #include "cli.hpp"
@@ -70,7 +70,7 @@ io::Coords to_shapetalk(const io::Coords& c, const std::string& frame, const std
 
 // The ShapeTalk class a path names (segment::category_named_by_path), or "".
 std::string category_from_path(const std::filesystem::path& p) {
-  return segment::category_named_by_path(p, metrics::shapetalk_classes());
+  return segment::category_named_by_path(p, model::shapetalk_classes());
 }
 
 // --mask: 0/1 per source point (io::read_point_values, the reader of edit --mask).
@@ -209,12 +209,12 @@ int run_metrics(const MetricsOptions& o) {
   }
 
   // CD and the classifier features.
-  const fs::path clf_path = metrics::shape_classifier_path(models);
+  const fs::path clf_path = model::shape_classifier_path(models);
   if (!fs::exists(clf_path)) {
     skipped["cd"] = "no classifier " + clf_path.string();
     skipped["fpd"] = skipped["cd"];
   } else {
-    auto clf = metrics::ShapeClassifier::load(clf_path);
+    auto clf = model::ShapeClassifier::load(clf_path);
     auto os = clf.classify(src), oe = clf.classify(edt);
     Eigen::Index ps = 0, pe = 0;
     os.probs.maxCoeff(&ps);

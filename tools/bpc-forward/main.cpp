@@ -32,13 +32,13 @@
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/diffusion/sampler.hpp"
 #include "blendedpc/edit/eps_models.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/clip_vision.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/model/inpaint_e.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/model/upsampler.hpp"
 #include "blendedpc/segment/pointnet.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -213,10 +213,10 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
     auto f = SafeTensorsFile::open(model_path);
     if (f->kind() != kind)
       throw InputError(model_path, "metadata kind is '" + f->kind() + "', expected '" + kind + "'");
-    std::unique_ptr<text::ClipTextEncoder> enc;
-    std::unique_ptr<metrics::ClipVisionEncoder> vis;
-    if (kind != "clip-vision") enc = std::make_unique<text::ClipTextEncoder>(f);
-    if (kind != "clip-text" && in->has("pixels")) vis = std::make_unique<metrics::ClipVisionEncoder>(f);
+    std::unique_ptr<model::ClipTextEncoder> enc;
+    std::unique_ptr<model::ClipVisionEncoder> vis;
+    if (kind != "clip-vision") enc = std::make_unique<model::ClipTextEncoder>(f);
+    if (kind != "clip-text" && in->has("pixels")) vis = std::make_unique<model::ClipVisionEncoder>(f);
     load_s = seconds_since(t0);
     t0 = Clock::now();
     if (enc) {
@@ -284,7 +284,7 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
     std::vector<int32_t> labels(r.labels.begin(), r.labels.end());
     out.add("labels", weights::DType::I32, {n}, labels.data());
   } else if (kind == "pointnet-cls") {
-    auto clf = metrics::ShapeClassifier::load(model_path);
+    auto clf = model::ShapeClassifier::load(model_path);
     load_s = seconds_since(t0);
     weights::Shape ps;
     auto p = floats(*in, "points", &ps);

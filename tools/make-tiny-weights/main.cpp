@@ -10,8 +10,8 @@
 #include <sstream>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/clip_vision.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/model/random_weights.hpp"
 #include "blendedpc/model/pointe_base.hpp"
 #include "blendedpc/model/sdf.hpp"
@@ -83,11 +83,11 @@ int main(int argc, char** argv) {
           "clip-vit-l14-text.safetensors");
     // Evaluation models: the ShapeTalk classifier (fixed architecture, F16) and a
     // tiny CLIP with both towers in one file (CLIP-sim / CLIP-dir).
-    write(bpc::metrics::tiny_pointnet_cls_weights(seed * 1000 + 700, bpc::metrics::shapetalk_classes(), bpc::weights::DType::F16),
+    write(bpc::model::tiny_pointnet_cls_weights(seed * 1000 + 700, bpc::model::shapetalk_classes(), bpc::weights::DType::F16),
           "pointnet-cls-shapetalk.safetensors");
     {
       auto w = bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 64, m, seed * 1000 + 800);
-      bpc::metrics::ClipVisionConfig vc;
+      bpc::model::ClipVisionConfig vc;
       vc.width = clip_width;
       vc.layers = clip_layers;
       vc.heads = clip_heads;
@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
       vc.grid = 7;
       vc.resolution = 224;
       vc.embed_dim = 64;
-      bpc::metrics::add_tiny_clip_vision_tensors(w, vc, seed * 1000 + 900);
+      bpc::model::add_tiny_clip_vision_tensors(w, vc, seed * 1000 + 900);
       w.set_model("clip", {{"heads", clip_heads}, {"embed_dim", 64}});
       write(w, "clip-vit-b32.safetensors");
     }

@@ -23,10 +23,10 @@
 #include <vector>
 
 #include "blendedpc/io/point_cloud.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
+#include "blendedpc/model/clip_vision.hpp"
 #include "blendedpc/render/image.hpp"
 #include "blendedpc/render/render.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 
 namespace bpc::metrics {
@@ -42,14 +42,14 @@ struct ClipModelFiles {
 
 class ClipScorer {
  public:
-  ClipScorer(std::shared_ptr<const ClipVisionEncoder> vision, std::shared_ptr<const text::ClipTextEncoder> text,
+  ClipScorer(std::shared_ptr<const model::ClipVisionEncoder> vision, std::shared_ptr<const model::ClipTextEncoder> text,
              std::shared_ptr<const text::Tokenizer> tokenizer);
   // Throws InputError naming the file when a tower or the tokenizer is missing
   // or the two towers' embed dims differ.
   static ClipScorer load(const ClipModelFiles& files);
 
-  const ClipVisionEncoder& vision() const { return *vision_; }
-  const text::ClipTextEncoder& text() const { return *text_; }
+  const model::ClipVisionEncoder& vision() const { return *vision_; }
+  const model::ClipTextEncoder& text() const { return *text_; }
   const text::Tokenizer& tokenizer() const { return *tokenizer_; }
 
   // Unnormalised encode_image / encode_text.
@@ -69,8 +69,8 @@ class ClipScorer {
   render::RenderOptions render_options;  // BlendedPC's camera, 740 x 740
 
  private:
-  std::shared_ptr<const ClipVisionEncoder> vision_;
-  std::shared_ptr<const text::ClipTextEncoder> text_;
+  std::shared_ptr<const model::ClipVisionEncoder> vision_;
+  std::shared_ptr<const model::ClipTextEncoder> text_;
   std::shared_ptr<const text::Tokenizer> tokenizer_;
 };
 

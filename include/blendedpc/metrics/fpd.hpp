@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "blendedpc/io/point_cloud.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 
 namespace bpc::metrics {
 
@@ -25,7 +25,7 @@ struct ActivationStatistics {
 };
 
 // act: one row per sample. InputError for fewer than 2 rows (np.cov would be NaN).
-ActivationStatistics activation_statistics(const RowMatrixF& act);
+ActivationStatistics activation_statistics(const model::RowMatrixF& act);
 
 struct FrechetResult {
   double fpd = 0;
@@ -40,10 +40,10 @@ FrechetResult frechet_distance(const Eigen::VectorXf& mu1, const Eigen::MatrixXd
 FrechetResult frechet_distance(const ActivationStatistics& a, const ActivationStatistics& b, double eps = 1e-6);
 
 // fc2 features of ShapeTalk-frame clouds (classify() each): one row per cloud.
-RowMatrixF fc2_features(const ShapeClassifier& clf, const std::vector<io::Coords>& clouds);
+model::RowMatrixF fc2_features(const model::ShapeClassifier& clf, const std::vector<io::Coords>& clouds);
 
 // calculate_fpd(set_a, set_b) end to end: each set at least 2 clouds.
-FrechetResult fpd(const ShapeClassifier& clf, const std::vector<io::Coords>& set_a, const std::vector<io::Coords>& set_b);
+FrechetResult fpd(const model::ShapeClassifier& clf, const std::vector<io::Coords>& set_a, const std::vector<io::Coords>& set_b);
 
 struct FpdPerClassResult {
   std::vector<std::string> classes;   // first-appearance order
@@ -57,7 +57,7 @@ struct FpdPerClassResult {
 // the ground-truth set vs the edited set of each class, weighted by class size.
 // Upstream would turn the whole average into NaN when one class has a single pair;
 // here such classes are reported NaN and left out of the average (pairs_skipped).
-FpdPerClassResult fpd_per_class(const std::vector<std::string>& gt_classes, const RowMatrixF& feat_source,
-                                const RowMatrixF& feat_edited);
+FpdPerClassResult fpd_per_class(const std::vector<std::string>& gt_classes, const model::RowMatrixF& feat_source,
+                                const model::RowMatrixF& feat_edited);
 
 }  // namespace bpc::metrics

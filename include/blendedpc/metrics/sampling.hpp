@@ -5,7 +5,7 @@
 //    NumpyRandomState reproduces numpy's legacy RandomState (MT19937, init_genrand
 //    seeding) and the draws choice() makes, so the index sets equal numpy's exactly.
 //  * The paper's FPS to 2048 points before GD / l-GD (Point-E farthest_point_sample,
-//    io/fps.hpp).
+//    geometry/fps.hpp).
 // See also: chamfer.hpp (GD), lgd.hpp.
 #include <cstdint>
 #include <random>

@@ -46,7 +46,7 @@
 //
 // encode() is thread-safe; it caches the BPE of each word, as upstream does.
 //
-// See also: text/clip_text.hpp (consumes tokenize()).
+// See also: model/clip_text.hpp (consumes tokenize()).
 #include <cstdint>
 #include <filesystem>
 #include <memory>

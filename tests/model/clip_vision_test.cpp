@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
+#include "blendedpc/model/clip_vision.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
@@ -13,8 +13,8 @@ using namespace bpc;
 
 namespace {
 
-metrics::ClipVisionConfig tiny_cfg() {
-  metrics::ClipVisionConfig c;
+model::ClipVisionConfig tiny_cfg() {
+  model::ClipVisionConfig c;
   c.width = 32;
   c.layers = 2;
   c.heads = 2;
@@ -40,9 +40,9 @@ std::vector<float> ramp_pixels(int r) {
 
 TEST(ClipVision, TinyWeightsLoadWithDimensionsFromTensorsAndHeadsFromConfig) {
   bpc::testing::ScratchDir dir("clip_vision_tiny");
-  auto f = write_and_open(metrics::tiny_clip_vision_weights(tiny_cfg(), 3), dir, "v.safetensors");
+  auto f = write_and_open(model::tiny_clip_vision_weights(tiny_cfg(), 3), dir, "v.safetensors");
   EXPECT_EQ(f->kind(), "clip-vision");
-  metrics::ClipVisionEncoder enc(f);
+  model::ClipVisionEncoder enc(f);
   const auto& c = enc.config();
   EXPECT_EQ(c.width, 32);
   EXPECT_EQ(c.layers, 2);
@@ -59,16 +59,16 @@ TEST(ClipVision, TinyWeightsLoadWithDimensionsFromTensorsAndHeadsFromConfig) {
 }
 
 TEST(ClipVision, GeneratorIsDeterministicPerSeed) {
-  auto a = metrics::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
-  auto b = metrics::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
-  auto c = metrics::tiny_clip_vision_weights(tiny_cfg(), 8).serialize();
+  auto a = model::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
+  auto b = model::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
+  auto c = model::tiny_clip_vision_weights(tiny_cfg(), 8).serialize();
   EXPECT_EQ(a, b);
   EXPECT_NE(a, c);
 }
 
 TEST(ClipVision, EveryPatchAndTheClassTokenReachTheOutput) {
   bpc::testing::ScratchDir dir("clip_vision_patch");
-  metrics::ClipVisionEncoder enc(write_and_open(metrics::tiny_clip_vision_weights(tiny_cfg(), 5), dir, "v.safetensors"));
+  model::ClipVisionEncoder enc(write_and_open(model::tiny_clip_vision_weights(tiny_cfg(), 5), dir, "v.safetensors"));
   auto px = ramp_pixels(32);
   auto base = enc.encode(px);
   // One pixel of the last patch (bottom-right), last channel.
@@ -85,17 +85,17 @@ TEST(ClipVision, HeadsDefaultToWidthOver64WithoutConfig) {
   cfg.width = 128;
   cfg.heads = 2;
   weights::SafeTensorsWriter w;  // no kind/config metadata: heads = 128 / 64
-  metrics::add_tiny_clip_vision_tensors(w, cfg, 1);
-  metrics::ClipVisionEncoder enc(write_and_open(w, dir, "v.safetensors"));
+  model::add_tiny_clip_vision_tensors(w, cfg, 1);
+  model::ClipVisionEncoder enc(write_and_open(w, dir, "v.safetensors"));
   EXPECT_EQ(enc.config().heads, 2);
-  metrics::ClipVisionEncoder over(weights::SafeTensorsFile::open(dir / "v.safetensors"), 4);
+  model::ClipVisionEncoder over(weights::SafeTensorsFile::open(dir / "v.safetensors"), 4);
   EXPECT_EQ(over.config().heads, 4);
 }
 
 TEST(ClipVision, ReadsFilesWithoutTheVisualPrefix) {
   bpc::testing::ScratchDir dir("clip_vision_noprefix");
-  auto f = write_and_open(metrics::tiny_clip_vision_weights(tiny_cfg(), 2, ""), dir, "v.safetensors");
-  metrics::ClipVisionEncoder enc(f);
+  auto f = write_and_open(model::tiny_clip_vision_weights(tiny_cfg(), 2, ""), dir, "v.safetensors");
+  model::ClipVisionEncoder enc(f);
   EXPECT_EQ(enc.config().width, 32);
 }
 
@@ -105,7 +105,7 @@ TEST(ClipVision, RejectsBadTensorsNamingThem) {
   // positional_embedding rows that are not grid^2 + 1
   {
     weights::SafeTensorsWriter w;
-    metrics::add_tiny_clip_vision_tensors(w, cfg, 1);
+    model::add_tiny_clip_vision_tensors(w, cfg, 1);
     std::vector<float> pe(size_t(18) * 32, 0.f);
     weights::SafeTensorsWriter w2;
     auto f = write_and_open(w, dir, "ok.safetensors");
@@ -119,7 +119,7 @@ TEST(ClipVision, RejectsBadTensorsNamingThem) {
     }
     {
       const std::string msg =
-          bpc::testing::error_message([&] { metrics::ClipVisionEncoder enc(write_and_open(w2, dir, "pe.safetensors")); });
+          bpc::testing::error_message([&] { model::ClipVisionEncoder enc(write_and_open(w2, dir, "pe.safetensors")); });
       EXPECT_NE(msg.find("positional_embedding"), std::string::npos) << msg;
     }
   }
@@ -130,15 +130,15 @@ TEST(ClipVision, RejectsBadTensorsNamingThem) {
     w.add_f32("token_embedding.weight", {2, 2}, x.data());
     {
       const std::string msg =
-          bpc::testing::error_message([&] { metrics::ClipVisionEncoder enc(write_and_open(w, dir, "text.safetensors")); });
+          bpc::testing::error_message([&] { model::ClipVisionEncoder enc(write_and_open(w, dir, "text.safetensors")); });
       EXPECT_NE(msg.find("conv1.weight"), std::string::npos) << msg;
     }
   }
   // heads that do not divide the width
-  EXPECT_THROW(metrics::ClipVisionEncoder(weights::SafeTensorsFile::open(dir / "ok.safetensors"), 5), InputError);
+  EXPECT_THROW(model::ClipVisionEncoder(weights::SafeTensorsFile::open(dir / "ok.safetensors"), 5), InputError);
   // wrong pixel count
   // (ok.safetensors has no config: heads would be 32 / 64 = 0 without an override)
-  EXPECT_THROW(metrics::ClipVisionEncoder(weights::SafeTensorsFile::open(dir / "ok.safetensors")), InputError);
-  metrics::ClipVisionEncoder enc(weights::SafeTensorsFile::open(dir / "ok.safetensors"), 2);
+  EXPECT_THROW(model::ClipVisionEncoder(weights::SafeTensorsFile::open(dir / "ok.safetensors")), InputError);
+  model::ClipVisionEncoder enc(weights::SafeTensorsFile::open(dir / "ok.safetensors"), 2);
   EXPECT_THROW(enc.encode(std::vector<float>(10, 0.f)), InputError);
 }

@@ -21,7 +21,7 @@
 #include "blendedpc/nn/transformer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
-namespace bpc::text {
+namespace bpc::model {
 
 struct ClipTextConfig {
   int vocab = 0;        // token_embedding rows
@@ -72,4 +72,4 @@ std::vector<float> l2_normalized(const std::vector<float>& v);
 // Position of the first EOT (argmax of the ids, first on ties).
 int eot_position(const std::vector<int32_t>& tokens);
 
-}  // namespace bpc::text
+}  // namespace bpc::model

@@ -25,7 +25,7 @@
 #include "blendedpc/nn/transformer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
-namespace bpc::metrics {
+namespace bpc::model {
 
 struct ClipVisionConfig {
   int width = 0;
@@ -82,4 +82,4 @@ weights::SafeTensorsWriter tiny_clip_vision_weights(const ClipVisionConfig& cfg,
 void add_tiny_clip_vision_tensors(weights::SafeTensorsWriter& w, const ClipVisionConfig& cfg, uint64_t seed,
                                   const std::string& prefix = "visual.");
 
-}  // namespace bpc::metrics
+}  // namespace bpc::model

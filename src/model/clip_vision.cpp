@@ -1,4 +1,4 @@
-#include "blendedpc/metrics/clip_vision.hpp"
+#include "blendedpc/model/clip_vision.hpp"
 
 #include "blendedpc/core/random.hpp"
 
@@ -7,7 +7,7 @@
 
 #include "blendedpc/core/error.hpp"
 
-namespace bpc::metrics {
+namespace bpc::model {
 
 ClipVisionEncoder::ClipVisionEncoder(std::shared_ptr<const weights::SafeTensorsFile> file, int heads_override,
                                      const std::string& prefix)
@@ -166,4 +166,4 @@ weights::SafeTensorsWriter tiny_clip_vision_weights(const ClipVisionConfig& cfg,
   return w;
 }
 
-}  // namespace bpc::metrics
+}  // namespace bpc::model

@@ -2,7 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include "blendedpc/core/fileutil.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc;
@@ -13,7 +13,7 @@ struct ClipFixture {
   fs::path dir;
   nlohmann::json desc;
   std::shared_ptr<weights::SafeTensorsFile> model, cases, debug;
-  std::unique_ptr<text::ClipTextEncoder> enc;
+  std::unique_ptr<model::ClipTextEncoder> enc;
   bool load() {
     dir = bpc::testing::fixtures_dir() / "clip_text";
     if (!fs::is_directory(dir)) return false;
@@ -21,7 +21,7 @@ struct ClipFixture {
     model = weights::SafeTensorsFile::open(dir / "model.safetensors");
     cases = weights::SafeTensorsFile::open(dir / "cases.safetensors");
     debug = weights::SafeTensorsFile::open(dir / "debug.safetensors");
-    enc = std::make_unique<text::ClipTextEncoder>(model, desc["config"]["heads"].get<int>());
+    enc = std::make_unique<model::ClipTextEncoder>(model, desc["config"]["heads"].get<int>());
     return true;
   }
   std::vector<int32_t> tokens_row(int i) const {
@@ -47,12 +47,12 @@ TEST(ClipTextOracle, EncodeTextAndEmbedTextForEveryPrompt) {
   ASSERT_EQ(enc_ref.shape, (weights::Shape{n, e}));
   for (int i = 0; i < n; ++i) {
     auto tok = fx.tokens_row(i);
-    EXPECT_EQ(text::eot_position(tok), eot_ref[size_t(i)]);
+    EXPECT_EQ(model::eot_position(tok), eot_ref[size_t(i)]);
     auto v = fx.enc->encode(tok);
     BPC_EXPECT_CLOSE("encode_text[" + std::to_string(i) + "]", v.data(), enc_ref.data + size_t(i) * e, size_t(e), 1e-4);
     auto full = fx.enc->encode_full(tok);
     BPC_EXPECT_CLOSE("encode_text full[" + std::to_string(i) + "]", full.data(), enc_ref.data + size_t(i) * e, size_t(e), 1e-4);
-    auto nv = text::l2_normalized(v);
+    auto nv = model::l2_normalized(v);
     BPC_EXPECT_CLOSE("embed_text[" + std::to_string(i) + "]", nv.data(), emb_ref.data + size_t(i) * e, size_t(e), 1e-4);
   }
 }
@@ -63,7 +63,7 @@ TEST(ClipTextOracle, PerBlockDebugTensors) {
   auto xe = fx.debug->floats("x_embed");
   int np = int(xe.shape[0]), t = int(xe.shape[1]), w = int(xe.shape[2]);
   for (int i = 0; i < np; ++i) {
-    text::ClipTextDebug dbg;
+    model::ClipTextDebug dbg;
     fx.enc->encode_full(fx.tokens_row(i), &dbg);
     size_t off = size_t(i) * t * w, n = size_t(t) * w;
     BPC_EXPECT_CLOSE("x_embed", dbg.x_embed.data(), xe.data + off, n, 1e-4);
@@ -83,8 +83,8 @@ TEST(ClipTextOracle, NoneTextGivesZeroRow) {
   auto ref = fx.cases->floats("call_mixed_none");
   int e = fx.enc->config().embed_dim;
   ASSERT_EQ(ref.shape, (weights::Shape{3, e}));
-  auto a = text::l2_normalized(fx.enc->encode(fx.tokens_row(1)));
-  auto b = text::l2_normalized(fx.enc->encode(fx.tokens_row(0)));
+  auto a = model::l2_normalized(fx.enc->encode(fx.tokens_row(1)));
+  auto b = model::l2_normalized(fx.enc->encode(fx.tokens_row(0)));
   std::vector<float> zero(size_t(e), 0.f);
   BPC_EXPECT_CLOSE("call_mixed_none[0]", a.data(), ref.data, size_t(e), 1e-4);
   BPC_EXPECT_CLOSE("call_mixed_none[1]", zero.data(), ref.data + e, size_t(e), 1e-4);

@@ -2,7 +2,7 @@
 // describe_pc_clf defaults): loader, eval forward with the FPD hooks, tiny weights.
 // No FMA contraction: upstream (numpy / torch CPU) rounds every product.
 #pragma GCC optimize("fp-contract=off")
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 
 #include <cmath>
 #include <limits>
@@ -12,7 +12,7 @@
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/nn/batchnorm.hpp"
 
-namespace bpc::metrics {
+namespace bpc::model {
 
 namespace {
 
@@ -60,9 +60,9 @@ const std::vector<std::string>& shapetalk_classes() {
   return names;
 }
 
-io::Coords center_in_unit_sphere(const io::Coords& pc_in) {
+geometry::Coords center_in_unit_sphere(const geometry::Coords& pc_in) {
   if (pc_in.rows() < 1) throw InputError("center_in_unit_sphere", "empty cloud");
-  io::Coords pc = pc_in;
+  geometry::Coords pc = pc_in;
   for (int axis = 0; axis < 3; ++axis) {
     float r_max = pc.col(axis).maxCoeff(), r_min = pc.col(axis).minCoeff();
     // (r_max + r_min) / 2.0: float32 sum, exact halving; the in-place subtract is float32.
@@ -142,7 +142,7 @@ ShapeClassifier ShapeClassifier::from_file(const SafeTensorsFile& f, const Shape
   return c;
 }
 
-ShapeClassifierOutput ShapeClassifier::forward(const io::Coords& points) const {
+ShapeClassifierOutput ShapeClassifier::forward(const geometry::Coords& points) const {
   const auto& w = *w_;
   if (points.rows() < 1) throw InputError("shape classifier input", "no points (need at least 1)");
   RowMatrixF x = points, y;
@@ -168,7 +168,7 @@ ShapeClassifierOutput ShapeClassifier::forward(const io::Coords& points) const {
   return out;
 }
 
-ShapeClassifierOutput ShapeClassifier::classify(const io::Coords& shapetalk_points) const {
+ShapeClassifierOutput ShapeClassifier::classify(const geometry::Coords& shapetalk_points) const {
   return forward(center_in_unit_sphere(shapetalk_points));
 }
 
@@ -235,4 +235,4 @@ weights::SafeTensorsWriter tiny_pointnet_cls_weights(uint64_t seed, const std::v
   return wr;
 }
 
-}  // namespace bpc::metrics
+}  // namespace bpc::model

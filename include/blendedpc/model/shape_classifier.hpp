@@ -19,10 +19,10 @@
 #include <string>
 #include <vector>
 
-#include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/geometry/coords.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
-namespace bpc::metrics {
+namespace bpc::model {
 
 inline constexpr const char* kPointNetClsKind = "pointnet-cls";
 inline constexpr const char* kShapeClassifierFile = "pointnet-cls-shapetalk.safetensors";
@@ -34,7 +34,7 @@ const std::vector<std::string>& shapetalk_classes();
 // subtract (max + min) / 2 in float32, then divide by the largest L2 norm
 // (a division, as numpy's pc /= largest_distance). The classifier's input
 // transform (all_metrics network_transformations['shape_classifier']).
-io::Coords center_in_unit_sphere(const io::Coords& pc);
+geometry::Coords center_in_unit_sphere(const geometry::Coords& pc);
 
 struct ShapeClassifierConfig {
   int n_classes = 0;
@@ -89,9 +89,9 @@ class ShapeClassifier {
 
   // The network on an already-normalised cloud (N x 3, the transpose of
   // upstream's [1, 3, N]). N >= 1.
-  ShapeClassifierOutput forward(const io::Coords& network_input) const;
+  ShapeClassifierOutput forward(const geometry::Coords& network_input) const;
   // forward(center_in_unit_sphere(shapetalk_points)): a ShapeTalk-frame cloud as it is.
-  ShapeClassifierOutput classify(const io::Coords& shapetalk_points) const;
+  ShapeClassifierOutput classify(const geometry::Coords& shapetalk_points) const;
 
  private:
   ShapeClassifierConfig config_;
@@ -109,4 +109,4 @@ weights::SafeTensorsWriter tiny_pointnet_cls_weights(uint64_t seed,
                                                      const std::vector<std::string>& class_names = shapetalk_classes(),
                                                      weights::DType dtype = weights::DType::F32);
 
-}  // namespace bpc::metrics
+}  // namespace bpc::model

@@ -1,4 +1,4 @@
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 
-namespace bpc::text {
+namespace bpc::model {
 
 ClipTextEncoder::ClipTextEncoder(std::shared_ptr<const weights::SafeTensorsFile> file, int heads_override,
                                  const std::string& prefix)
@@ -114,4 +114,4 @@ std::vector<float> l2_normalized(const std::vector<float>& v) {
   return r;
 }
 
-}  // namespace bpc::text
+}  // namespace bpc::model
