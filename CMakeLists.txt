@@ -84,7 +84,9 @@ bpc_module(model   DEPS bpc_nn bpc_weights bpc_geometry)
 bpc_module(diffusion DEPS bpc_model bpc_weights)
 bpc_module(render  DEPS bpc_io PNG::PNG)
 bpc_embed(bpc_render src/render/viewer.html viewer_template)  # render/viewer.hpp's page
-bpc_module(segment DEPS bpc_nn bpc_weights bpc_io)
+bpc_module(segment DEPS bpc_model bpc_nn bpc_weights bpc_io)
+# Tiny/random weight generators: linked by the tests, bench and make-tiny-weights only.
+bpc_module(synth INTERNAL DEPS bpc_model bpc_segment bpc_text)
 bpc_module(metrics DEPS bpc_model bpc_nn bpc_render bpc_text bpc_segment bpc_io)
 # edit uses the shape classifier (model/shape_classifier) to infer a category.
 bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render bpc_metrics)

@@ -3,9 +3,10 @@
 # blendedpc::<name> (an alias of that name exists in the build tree too). A
 # module whose folder has no sources yet becomes an INTERFACE library carrying
 # its deps, so the dependency graph in the top-level CMakeLists can be written
-# once. Every module is installed and exported by bpc_install_modules().
+# once. Every module is installed and exported by bpc_install_modules(), except an
+# INTERNAL one (built for the tests and tools of this tree only).
 function(bpc_module name)
-  cmake_parse_arguments(M "" "" "DEPS" ${ARGN})
+  cmake_parse_arguments(M "INTERNAL" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${name}/*.cpp)
   set(existing_deps "")
   foreach(d IN LISTS M_DEPS)
@@ -25,7 +26,9 @@ function(bpc_module name)
   endif()
   set_target_properties(bpc_${name} PROPERTIES EXPORT_NAME ${name})
   add_library(blendedpc::${name} ALIAS bpc_${name})
-  set_property(GLOBAL APPEND PROPERTY BPC_MODULES bpc_${name})
+  if(NOT M_INTERNAL)
+    set_property(GLOBAL APPEND PROPERTY BPC_MODULES bpc_${name})
+  endif()
 endfunction()
 
 # bpc_tests(<module>)

@@ -3,7 +3,7 @@ include(GoogleTest)
 # Shared test helpers: fixture/realdata locations, tolerances, temp dirs.
 add_library(bpc_testing STATIC testing/testing.cpp)
 target_include_directories(bpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(bpc_testing PUBLIC bpc_weights GTest::gtest)
+target_link_libraries(bpc_testing PUBLIC bpc_weights bpc_synth GTest::gtest)  # synth: tiny/random models
 target_compile_definitions(bpc_testing PRIVATE
   BLENDEDPC_DEFAULT_FIXTURES="${PROJECT_SOURCE_DIR}/../shared/fixtures"
   BLENDEDPC_DEFAULT_REALDATA="${PROJECT_SOURCE_DIR}/../shared/realdata"

@@ -158,7 +158,7 @@ struct EditSession::Impl {
   std::unique_ptr<model::ClipTextEncoder> clip;
   std::unique_ptr<text::Tokenizer> tokenizer;
   fs::path clip_path;
-  std::map<std::string, std::unique_ptr<segment::PointNetSeg>> segmenters;
+  std::map<std::string, std::unique_ptr<model::PointNetSeg>> segmenters;
   std::unique_ptr<model::ShapeClassifier> classifier;
   fs::path classifier_path;
   bool classifier_looked = false;
@@ -211,10 +211,10 @@ struct EditSession::Impl {
                                                " rows but the embedded merges give a vocabulary of " +
                                                std::to_string(tokenizer->vocab_size()));
   }
-  segment::PointNetSeg& segmenter(const std::string& category) {
+  model::PointNetSeg& segmenter(const std::string& category) {
     auto it = segmenters.find(category);
     if (it != segmenters.end()) return *it->second;
-    auto m = std::make_unique<segment::PointNetSeg>(segment::load_segmenter(opt.models_dir, category));
+    auto m = std::make_unique<model::PointNetSeg>(segment::load_segmenter(opt.models_dir, category));
     ++counters.model_loads;
     return *segmenters.emplace(category, std::move(m)).first->second;
   }

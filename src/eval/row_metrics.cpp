@@ -52,8 +52,8 @@ struct Lazy {
 }  // namespace
 
 struct RowMetrics::Models {
-  std::map<std::string, Lazy<segment::PointNetSeg>> segmenters;            // per category
-  std::map<std::string, Lazy<segment::PointNetSeg>> changeit3d_predictors;  // per class
+  std::map<std::string, Lazy<model::PointNetSeg>> segmenters;            // per category
+  std::map<std::string, Lazy<model::PointNetSeg>> changeit3d_predictors;  // per class
   Lazy<model::ShapeClassifier> classifier;
   Lazy<std::shared_ptr<metrics::ClipScorer>> clip;
 };
@@ -128,7 +128,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
     auto& p = load_once(m_->changeit3d_predictors[cat.name], [&](auto& slot) {
       fs::path f = dir_ / ("changeit3d-partseg-" + cat.name + ".safetensors");
       if (!fs::exists(f)) throw InputError(f.string(), "not present (ChangeIt3D's best_seg_model_" + cat.name + ")");
-      slot.value.emplace(segment::PointNetSeg::load(f));
+      slot.value.emplace(segment::load_pointnet(f));
     });
     if (!p.value) {
       r.skipped["lgd_changeit3d"] = "no ChangeIt3D part predictor: " + p.why_not;

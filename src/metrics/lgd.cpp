@@ -136,7 +136,7 @@ io::Coords changeit3d_part_predictor_input(const io::Coords& shapetalk_points) {
   return model::center_in_unit_sphere(swapped);
 }
 
-std::vector<int> changeit3d_predict_parts(const segment::PointNetSeg& predictor, const io::Coords& shapetalk_points) {
+std::vector<int> changeit3d_predict_parts(const model::PointNetSeg& predictor, const io::Coords& shapetalk_points) {
   return predictor.forward(changeit3d_part_predictor_input(shapetalk_points)).labels;
 }
 
@@ -159,7 +159,7 @@ OutsidePartChamfer chamfer_outside_parts(const io::Coords& a, const std::vector<
   return r;
 }
 
-PaperLgdResult paper_lgd(const segment::PointNetSeg& segmenter, const std::string& category,
+PaperLgdResult paper_lgd(const model::PointNetSeg& segmenter, const std::string& category,
                          const std::vector<int>& part_labels, const io::Coords& source, const io::Coords& edited) {
   PaperLgdResult r;
   r.labels_source = segment::segment_pointcloud(segmenter, category, geometry::shapetalk_to_pointe(source)).labels;

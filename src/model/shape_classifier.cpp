@@ -1,5 +1,5 @@
 // ShapeTalk PointNet shape classifier (changeit3d PointcloudClassifier with
-// describe_pc_clf defaults): loader, eval forward with the FPD hooks, tiny weights.
+// describe_pc_clf defaults): loader, eval forward with the FPD hooks.
 // No FMA contraction: upstream (numpy / torch CPU) rounds every product.
 #pragma GCC optimize("fp-contract=off")
 #include "blendedpc/model/shape_classifier.hpp"
@@ -8,7 +8,6 @@
 #include <limits>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/core/random.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/nn/batchnorm.hpp"
 
@@ -19,10 +18,6 @@ namespace {
 using weights::SafeTensorsFile;
 using weights::Shape;
 
-// PointNet(init_feat_dim=3, conv_dims=[64, 64, 128, 128, 1024]) (model_descriptions.py)
-constexpr int kConvDims[6] = {3, 64, 64, 128, 128, 1024};
-constexpr int kConvIndex[5] = {0, 3, 6, 9, 12};  // Sequential slots: conv, bn, relu per layer
-constexpr int kFc1 = 512, kFc2 = 256;
 
 BatchNormEval load_bn(const SafeTensorsFile& f, const std::string& p, int c) {
   const auto stats = nn::load_batchnorm(f, p, c);
@@ -101,7 +96,7 @@ ShapeClassifier ShapeClassifier::from_file(const SafeTensorsFile& f, const Shape
   const std::string head = "decoder.7.weight";
   if (!f.has(head)) throw InputError(subject, "missing tensor " + head);
   const auto& hi = f.info(head);
-  if (hi.shape.size() != 2 || hi.shape[1] != kFc2 || hi.shape[0] < 1)
+  if (hi.shape.size() != 2 || hi.shape[1] != kClassifierFc2 || hi.shape[0] < 1)
     throw InputError(subject, "tensor " + head + ": shape " + weights::shape_str(hi.shape) + ", expected [n_classes, 256]");
   cfg.n_classes = static_cast<int>(hi.shape[0]);
   const auto& jc = f.config();
@@ -119,19 +114,19 @@ ShapeClassifier ShapeClassifier::from_file(const SafeTensorsFile& f, const Shape
 
   auto w = std::make_shared<ShapeClassifierWeights>();
   for (int l = 0; l < 5; ++l) {
-    const int in = kConvDims[l], out = kConvDims[l + 1];
-    const std::string conv = "encoder.pre_pooling_feature." + std::to_string(kConvIndex[l]);
-    const std::string bn = "encoder.pre_pooling_feature." + std::to_string(kConvIndex[l] + 1);
+    const int in = kClassifierConvDims[l], out = kClassifierConvDims[l + 1];
+    const std::string conv = "encoder.pre_pooling_feature." + std::to_string(kClassifierConvIndex[l]);
+    const std::string bn = "encoder.pre_pooling_feature." + std::to_string(kClassifierConvIndex[l] + 1);
     w->conv_weight[l] = load_matrix(f, conv + ".weight", {out, in, 1}, out, in);
     auto b = f.floats(conv + ".bias", {out});
     w->conv_bias[l] = Eigen::Map<const Eigen::VectorXf>(b.data, out);
     w->conv_bn[l] = load_bn(f, bn, out);
   }
-  w->fc1 = load_matrix(f, "decoder.0.weight", {kFc1, 1024}, kFc1, 1024);
-  w->bn1 = load_bn(f, "decoder.1", kFc1);
-  w->fc2 = load_matrix(f, "decoder.3.weight", {kFc2, kFc1}, kFc2, kFc1);
-  w->bn2 = load_bn(f, "decoder.4", kFc2);
-  w->fc3 = load_matrix(f, head, {cfg.n_classes, kFc2}, cfg.n_classes, kFc2);
+  w->fc1 = load_matrix(f, "decoder.0.weight", {kClassifierFc1, 1024}, kClassifierFc1, 1024);
+  w->bn1 = load_bn(f, "decoder.1", kClassifierFc1);
+  w->fc2 = load_matrix(f, "decoder.3.weight", {kClassifierFc2, kClassifierFc1}, kClassifierFc2, kClassifierFc1);
+  w->bn2 = load_bn(f, "decoder.4", kClassifierFc2);
+  w->fc3 = load_matrix(f, head, {cfg.n_classes, kClassifierFc2}, cfg.n_classes, kClassifierFc2);
   auto b7 = f.floats("decoder.7.bias", {cfg.n_classes});
   w->fc3_bias = Eigen::Map<const Eigen::VectorXf>(b7.data, cfg.n_classes);
   f.require_all_used();
@@ -174,65 +169,6 @@ ShapeClassifierOutput ShapeClassifier::classify(const geometry::Coords& shapetal
 
 std::filesystem::path shape_classifier_path(const std::filesystem::path& models_dir) {
   return models_dir / kShapeClassifierFile;
-}
-
-// ---------------------------------------------------------------------------
-
-namespace {
-
-using SplitMix = bpc::SplitMix64;
-
-}  // namespace
-
-weights::SafeTensorsWriter tiny_pointnet_cls_weights(uint64_t seed, const std::vector<std::string>& class_names,
-                                                     weights::DType dtype) {
-  if (dtype != weights::DType::F32 && dtype != weights::DType::F16)
-    throw InputError("tiny_pointnet_cls_weights", "dtype must be F32 or F16");
-  if (class_names.empty()) throw InputError("tiny_pointnet_cls_weights", "need at least one class");
-  const int n_classes = static_cast<int>(class_names.size());
-  SplitMix rng{seed * 0x2545F4914F6CDD1Dull + 0x7654321ull};
-  weights::SafeTensorsWriter wr;
-  auto put = [&](const std::string& name, const Shape& shape, const std::vector<float>& v) {
-    wr.add_floats(name, shape, v.data(), dtype);
-  };
-  // He-uniform weights keep per-shape differences alive through the layers.
-  auto matrix = [&](const std::string& name, const Shape& shape, int in) {
-    float bound = std::sqrt(6.0f / static_cast<float>(in));
-    std::vector<float> v(static_cast<size_t>(weights::shape_numel(shape)));
-    for (auto& x : v) x = rng.uniform(-bound, bound);
-    put(name, shape, v);
-  };
-  auto vec = [&](const std::string& name, int c, float lo, float hi) {
-    std::vector<float> v(c);
-    for (auto& x : v) x = rng.uniform(lo, hi);
-    put(name, {c}, v);
-  };
-  auto bn = [&](const std::string& p, int c) {
-    vec(p + ".weight", c, 0.5f, 1.5f);
-    vec(p + ".bias", c, -0.1f, 0.1f);
-    vec(p + ".running_mean", c, -0.1f, 0.1f);
-    vec(p + ".running_var", c, 0.5f, 1.5f);
-    int64_t tracked = 0;
-    wr.add_i64(p + ".num_batches_tracked", {1}, &tracked);
-  };
-  for (int l = 0; l < 5; ++l) {
-    const int in = kConvDims[l], out = kConvDims[l + 1];
-    const std::string conv = "encoder.pre_pooling_feature." + std::to_string(kConvIndex[l]);
-    matrix(conv + ".weight", {out, in, 1}, in);
-    vec(conv + ".bias", out, -0.01f, 0.01f);
-    bn("encoder.pre_pooling_feature." + std::to_string(kConvIndex[l] + 1), out);
-  }
-  matrix("decoder.0.weight", {kFc1, 1024}, 1024);
-  bn("decoder.1", kFc1);
-  matrix("decoder.3.weight", {kFc2, kFc1}, kFc1);
-  bn("decoder.4", kFc2);
-  matrix("decoder.7.weight", {n_classes, kFc2}, kFc2);
-  vec("decoder.7.bias", n_classes, -0.01f, 0.01f);
-  nlohmann::json cfg;
-  cfg["n_classes"] = n_classes;
-  cfg["class_names"] = class_names;
-  wr.set_model(kPointNetClsKind, cfg);
-  return wr;
 }
 
 }  // namespace bpc::model

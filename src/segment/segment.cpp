@@ -26,7 +26,7 @@ void check_points(const Points& p, const std::string& subject, int min_points) {
       throw InputError(subject, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
 }
 
-Segmentation segment_pointcloud(const PointNetSeg& model, const std::string& category, const Points& pointe_points) {
+Segmentation segment_pointcloud(const model::PointNetSeg& model, const std::string& category, const Points& pointe_points) {
   const Category& cat = segmentable_category(category);
   if (!model.config().category.empty() && model.config().category != cat.name)
     throw InputError("segmenter", "model is for category '" + model.config().category + "', not '" + cat.name + "'");
@@ -81,15 +81,26 @@ std::filesystem::path segmenter_path(const std::filesystem::path& models_dir, co
   return models_dir / ("pointnet-seg-" + find_category(category).name + ".safetensors");
 }
 
-PointNetSeg load_segmenter(const std::filesystem::path& models_dir, const std::string& category) {
+model::PointNetSeg load_pointnet(const std::filesystem::path& path, model::PointNetLoadOptions options) {
+  options.check_category = [](const std::string& subject, model::PointNetSegConfig& cfg) {
+    const Category& cat = find_category(cfg.category);
+    if (cat.num_parts() != cfg.k)
+      throw InputError(subject, "k = " + std::to_string(cfg.k) + " but a " + cat.name + " has " +
+                                    std::to_string(cat.num_parts()) + " parts (" + cat.parts_list() + ")");
+    if (cfg.parts.empty()) cfg.parts = cat.parts;
+  };
+  return model::PointNetSeg::load(path, options);
+}
+
+model::PointNetSeg load_segmenter(const std::filesystem::path& models_dir, const std::string& category) {
   const Category& cat = segmentable_category(category);
   auto path = segmenter_path(models_dir, cat.name);
   if (!std::filesystem::exists(path))
     throw InputError(path.string(), "no part-segmentation model for '" + cat.name +
                                    "' (expected this file; tools/make-tiny-weights makes test ones)");
-  PointNetLoadOptions opt;
+  model::PointNetLoadOptions opt;
   opt.expected_category = cat.name;
-  return PointNetSeg::load(path, opt);
+  return load_pointnet(path, opt);
 }
 
 }  // namespace bpc::segment

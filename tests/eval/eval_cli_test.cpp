@@ -26,7 +26,8 @@
 #include "blendedpc/eval/shapetalk.hpp"
 #include "blendedpc/model/clip_vision.hpp"
 #include "blendedpc/model/shape_classifier.hpp"
-#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/synth/pointnet.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 #include "testing/testing.hpp"
 
 extern char** environ;
@@ -56,7 +57,7 @@ const fs::path& tiny_models() {
     std::string out;
     int rc = run_command(tiny_tool().string() + " --out " + d.string(), &out);
     if (rc != 0) throw std::runtime_error("make-tiny-weights failed: " + out);
-    bpc::model::tiny_pointnet_cls_weights(11).write(d / bpc::model::kShapeClassifierFile);
+    bpc::synth::tiny_pointnet_cls_weights(11).write(d / bpc::model::kShapeClassifierFile);
     bpc::model::ClipVisionConfig vc;
     vc.width = 32;
     vc.layers = 1;
@@ -65,9 +66,9 @@ const fs::path& tiny_models() {
     vc.grid = 7;
     vc.resolution = 224;
     vc.embed_dim = 16;
-    bpc::model::tiny_clip_vision_weights(vc, 12).write(d / "clip-vit-b32-vision.safetensors");
-    std::string merges = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), 128);
-    bpc::text::tiny_clip_text_weights(32, 1, 2, vc.embed_dim, merges, 13).write(d / "clip-vit-b32-text.safetensors");
+    bpc::synth::tiny_clip_vision_weights(vc, 12).write(d / "clip-vit-b32-vision.safetensors");
+    std::string merges = bpc::synth::learn_bpe_merges(bpc::synth::default_prompt_corpus(), 128);
+    bpc::synth::tiny_clip_text_weights(32, 1, 2, vc.embed_dim, merges, 13).write(d / "clip-vit-b32-text.safetensors");
     return d;
   }();
   return dir;

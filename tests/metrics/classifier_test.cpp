@@ -12,7 +12,9 @@
 #include "blendedpc/metrics/lgd.hpp"
 #include "blendedpc/metrics/sampling.hpp"
 #include "blendedpc/model/shape_classifier.hpp"
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/segment/segment.hpp"
+#include "blendedpc/synth/pointnet.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
@@ -20,6 +22,7 @@ namespace {
 
 using namespace bpc::metrics;
 using namespace bpc::model;
+using namespace bpc::synth;
 using bpc::io::Coords;
 
 Coords random_cloud(int n, uint32_t seed) {
@@ -148,7 +151,7 @@ TEST(Fpd, PerClassWeightsByClassSizeAndSkipsSingletons) {
 }
 
 void tiny_pointnet_seg_weights_for_cost(const bpc::testing::ScratchDir& dir) {
-  bpc::segment::tiny_pointnet_seg_weights(4, 1, "chair").write(dir / "seg.safetensors");
+  bpc::synth::tiny_pointnet_seg_weights(4, 1, "chair").write(dir / "seg.safetensors");
 }
 
 // Not a correctness check: the per-row cost of each metric on 2048-point
@@ -168,7 +171,7 @@ TEST_F(TinyClassifier, ReportsPerRowCostOn2048PointClouds) {
   time("FPS 4096 -> 2048", 5, [&] { Coords c = random_cloud(4096, 3); volatile auto n = fps_downsample(c).rows(); (void)n; });
   time("classifier forward (CD / FPD features)", 10, [&] { volatile float v = clf->classify(a).logits[0]; (void)v; });
   tiny_pointnet_seg_weights_for_cost(*dir);
-  auto seg = bpc::segment::PointNetSeg::load(*dir / "seg.safetensors");
+  auto seg = bpc::segment::load_pointnet(*dir / "seg.safetensors");
   time("l-GD paper: 2 segmentations + chamfer", 3, [&] { volatile double v = paper_lgd(seg, "chair", {2}, a, b).outside.chamfer; (void)v; });
   RowMatrixF f(2, 256);
   f.row(0) = clf->classify(a).feat_fc2.transpose();

@@ -8,7 +8,9 @@
 
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/lgd.hpp"
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/segment/segment.hpp"
+#include "blendedpc/synth/pointnet.hpp"
 #include "testing/testing.hpp"
 
 namespace {
@@ -102,10 +104,10 @@ TEST(PaperLgd, ChamferOutsideThePartByHand) {
 }
 
 TEST(PaperLgd, SegmentsBothCloudsAndIsZeroForAnUnchangedShape) {
-  auto w = bpc::segment::tiny_pointnet_seg_weights(4, 3, "chair");
+  auto w = bpc::synth::tiny_pointnet_seg_weights(4, 3, "chair");
   bpc::testing::ScratchDir dir("metrics_lgd");
   w.write(dir / "seg.safetensors");
-  auto seg = bpc::segment::PointNetSeg::load(dir / "seg.safetensors");
+  auto seg = bpc::segment::load_pointnet(dir / "seg.safetensors");
   Coords c = random_cloud(512, 11);
   auto r = paper_lgd(seg, "chair", {2}, c, c);
   EXPECT_EQ(r.labels_source, r.labels_edited);

@@ -6,6 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/model/clip_vision.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
@@ -40,7 +41,7 @@ std::vector<float> ramp_pixels(int r) {
 
 TEST(ClipVision, TinyWeightsLoadWithDimensionsFromTensorsAndHeadsFromConfig) {
   bpc::testing::ScratchDir dir("clip_vision_tiny");
-  auto f = write_and_open(model::tiny_clip_vision_weights(tiny_cfg(), 3), dir, "v.safetensors");
+  auto f = write_and_open(synth::tiny_clip_vision_weights(tiny_cfg(), 3), dir, "v.safetensors");
   EXPECT_EQ(f->kind(), "clip-vision");
   model::ClipVisionEncoder enc(f);
   const auto& c = enc.config();
@@ -59,16 +60,16 @@ TEST(ClipVision, TinyWeightsLoadWithDimensionsFromTensorsAndHeadsFromConfig) {
 }
 
 TEST(ClipVision, GeneratorIsDeterministicPerSeed) {
-  auto a = model::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
-  auto b = model::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
-  auto c = model::tiny_clip_vision_weights(tiny_cfg(), 8).serialize();
+  auto a = synth::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
+  auto b = synth::tiny_clip_vision_weights(tiny_cfg(), 7).serialize();
+  auto c = synth::tiny_clip_vision_weights(tiny_cfg(), 8).serialize();
   EXPECT_EQ(a, b);
   EXPECT_NE(a, c);
 }
 
 TEST(ClipVision, EveryPatchAndTheClassTokenReachTheOutput) {
   bpc::testing::ScratchDir dir("clip_vision_patch");
-  model::ClipVisionEncoder enc(write_and_open(model::tiny_clip_vision_weights(tiny_cfg(), 5), dir, "v.safetensors"));
+  model::ClipVisionEncoder enc(write_and_open(synth::tiny_clip_vision_weights(tiny_cfg(), 5), dir, "v.safetensors"));
   auto px = ramp_pixels(32);
   auto base = enc.encode(px);
   // One pixel of the last patch (bottom-right), last channel.
@@ -85,7 +86,7 @@ TEST(ClipVision, HeadsDefaultToWidthOver64WithoutConfig) {
   cfg.width = 128;
   cfg.heads = 2;
   weights::SafeTensorsWriter w;  // no kind/config metadata: heads = 128 / 64
-  model::add_tiny_clip_vision_tensors(w, cfg, 1);
+  synth::add_tiny_clip_vision_tensors(w, cfg, 1);
   model::ClipVisionEncoder enc(write_and_open(w, dir, "v.safetensors"));
   EXPECT_EQ(enc.config().heads, 2);
   model::ClipVisionEncoder over(weights::SafeTensorsFile::open(dir / "v.safetensors"), 4);
@@ -94,7 +95,7 @@ TEST(ClipVision, HeadsDefaultToWidthOver64WithoutConfig) {
 
 TEST(ClipVision, ReadsFilesWithoutTheVisualPrefix) {
   bpc::testing::ScratchDir dir("clip_vision_noprefix");
-  auto f = write_and_open(model::tiny_clip_vision_weights(tiny_cfg(), 2, ""), dir, "v.safetensors");
+  auto f = write_and_open(synth::tiny_clip_vision_weights(tiny_cfg(), 2, ""), dir, "v.safetensors");
   model::ClipVisionEncoder enc(f);
   EXPECT_EQ(enc.config().width, 32);
 }
@@ -105,7 +106,7 @@ TEST(ClipVision, RejectsBadTensorsNamingThem) {
   // positional_embedding rows that are not grid^2 + 1
   {
     weights::SafeTensorsWriter w;
-    model::add_tiny_clip_vision_tensors(w, cfg, 1);
+    synth::add_tiny_clip_vision_tensors(w, cfg, 1);
     std::vector<float> pe(size_t(18) * 32, 0.f);
     weights::SafeTensorsWriter w2;
     auto f = write_and_open(w, dir, "ok.safetensors");

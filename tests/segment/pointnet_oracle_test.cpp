@@ -6,7 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
 #include "blendedpc/segment/segment.hpp"
 #include "testing/testing.hpp"
 
@@ -18,10 +18,10 @@ namespace fs = std::filesystem;
 
 fs::path seg_dir() { return bpc::testing::fixtures_dir() / "pointnet_seg"; }
 
-bpc::segment::PointNetSeg load_fixture_model() {
-  bpc::segment::PointNetLoadOptions opt;
+bpc::model::PointNetSeg load_fixture_model() {
+  bpc::model::PointNetLoadOptions opt;
   opt.require_kind = false;  // the fixture is a bare state-dict dump
-  return bpc::segment::PointNetSeg::load(seg_dir() / "model.safetensors", opt);
+  return bpc::segment::load_pointnet(seg_dir() / "model.safetensors", opt);
 }
 
 // [1, 3, N] channel-first -> (N, 3)

@@ -1,5 +1,6 @@
 // PointNet part segmentation: loader checks, tiny weights, forward properties.
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/segment/segment.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,10 +10,13 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/synth/pointnet.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::segment;
+using namespace bpc::model;
+using namespace bpc::synth;
 using bpc::testing::error_message;
 using bpc::weights::DType;
 using bpc::weights::SafeTensorsFile;
@@ -92,7 +96,7 @@ TEST_F(PointNetTiny, TinyWeightsAreDeterministicPerSeed) {
 TEST_F(PointNetTiny, LoadsWithCategoryPartsAndKFromTheFile) {
   PointNetLoadOptions opt;
   opt.expected_category = "chair";
-  auto net = PointNetSeg::load(path(), opt);
+  auto net = load_pointnet(path(), opt);
   EXPECT_EQ(net.k(), 4);
   EXPECT_EQ(net.config().category, "chair");
   EXPECT_EQ(net.config().parts, (std::vector<std::string>{"back", "seat", "leg", "arm"}));
@@ -102,8 +106,8 @@ TEST_F(PointNetTiny, F16FileIsHalfTheSizeAndGivesNearlyTheSameOutput) {
   auto p16 = *dir_ / "f16.safetensors";
   tiny_pointnet_seg_weights(4, 7, "chair", DType::F16).write(p16);
   EXPECT_LT(fs::file_size(p16), fs::file_size(path()) * 0.55);
-  auto a = PointNetSeg::load(path()).forward(random_points(300, 1));
-  auto b = PointNetSeg::load(p16).forward(random_points(300, 1));
+  auto a = load_pointnet(path()).forward(random_points(300, 1));
+  auto b = load_pointnet(p16).forward(random_points(300, 1));
   BPC_EXPECT_CLOSE("f16 vs f32 log_probs", b.log_probs.data(), a.log_probs.data(), size_t(a.log_probs.size()), 5e-3);  // F16 keeps ~11 bits
 }
 
@@ -112,34 +116,34 @@ TEST_F(PointNetTiny, RejectsAnotherKindAnotherCategoryAndMissingKind) {
   auto w = tiny_pointnet_seg_weights(4, 7, "chair");
   w.set_model("pointnet-cls", {{"k", 4}});
   w.write(other);
-  auto m1 = error_message([&] { PointNetSeg::load(other); });
+  auto m1 = error_message([&] { load_pointnet(other); });
   EXPECT_NE(m1.find("kind is 'pointnet-cls', expected 'pointnet-seg'"), std::string::npos) << m1;
 
   PointNetLoadOptions table;
   table.expected_category = "table";
-  auto m2 = error_message([&] { PointNetSeg::load(path(), table); });
+  auto m2 = error_message([&] { load_pointnet(path(), table); });
   EXPECT_NE(m2.find("model is for category 'chair', expected 'table'"), std::string::npos) << m2;
 
   const fs::path fixture = bpc::testing::fixtures_dir() / "pointnet_seg" / "model.safetensors";
   if (fs::exists(fixture)) {  // a bare state dict: only with require_kind = false
-    auto m3 = error_message([&] { PointNetSeg::load(fixture); });
+    auto m3 = error_message([&] { load_pointnet(fixture); });
     EXPECT_NE(m3.find("kind is '(none)'"), std::string::npos) << m3;
     PointNetLoadOptions bare;
     bare.require_kind = false;
-    EXPECT_EQ(PointNetSeg::load(fixture, bare).k(), 4);
+    EXPECT_EQ(load_pointnet(fixture, bare).k(), 4);
   }
 }
 
 TEST_F(PointNetTiny, MissingExtraOrMisshapenTensorsAreNamed) {
   auto p = *dir_ / "variant.safetensors";
   write_variant(path(), p, "feat.bn2.running_var", "");
-  auto m1 = error_message([&] { PointNetSeg::load(p); });
+  auto m1 = error_message([&] { load_pointnet(p); });
   EXPECT_NE(m1.find("feat.bn2.running_var"), std::string::npos) << m1;
   write_variant(path(), p, "", "feat.fstn.conv1.weight");
-  auto m2 = error_message([&] { PointNetSeg::load(p); });
+  auto m2 = error_message([&] { load_pointnet(p); });
   EXPECT_NE(m2.find("feat.fstn.conv1.weight"), std::string::npos) << m2;
   write_variant(path(), p, "", "", "feat.stn.fc2.weight");
-  auto m3 = error_message([&] { PointNetSeg::load(p); });
+  auto m3 = error_message([&] { load_pointnet(p); });
   EXPECT_NE(m3.find("feat.stn.fc2.weight"), std::string::npos) << m3;
 }
 
@@ -151,7 +155,7 @@ TEST(PointNet, TinyWeightsCheckKAgainstTheCategory) {
 }
 
 TEST_F(PointNetTiny, ForwardIsPermutationEquivariantAndNormalised) {
-  auto net = PointNetSeg::load(path());
+  auto net = load_pointnet(path());
   Points p = random_points(257, 3);
   std::vector<int> perm(p.rows());
   for (int i = 0; i < p.rows(); ++i) perm[i] = (i * 101) % p.rows();  // 101 coprime with 257
@@ -171,7 +175,7 @@ TEST_F(PointNetTiny, ForwardIsPermutationEquivariantAndNormalised) {
 }
 
 TEST_F(PointNetTiny, ForwardRunsOnASinglePoint) {
-  auto out = PointNetSeg::load(path()).forward(random_points(1, 4));
+  auto out = load_pointnet(path()).forward(random_points(1, 4));
   EXPECT_EQ(out.log_probs.rows(), 1);
   EXPECT_EQ(out.labels.size(), 1u);
   EXPECT_TRUE(out.log_probs.allFinite());
@@ -184,7 +188,7 @@ TEST(PointNet, TinyWeightsLabelAShapeWithMoreThanOnePart) {
   // Tiny end-to-end tests mask a part: the tiny network must not give one label everywhere.
   bpc::testing::ScratchDir dir("segment_variety");
   tiny_pointnet_seg_weights(4, 1, "chair").write(dir / "w.safetensors");
-  auto out = PointNetSeg::load(dir / "w.safetensors").forward(random_points(2048, 11));
+  auto out = load_pointnet(dir / "w.safetensors").forward(random_points(2048, 11));
   std::set<int> distinct(out.labels.begin(), out.labels.end());
   std::printf("[ tiny ] distinct labels over 2048 random points: %zu\n", distinct.size());
   EXPECT_GE(distinct.size(), 2u);

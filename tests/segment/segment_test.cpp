@@ -12,10 +12,13 @@
 #include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/geometry/kdtree.hpp"
+#include "blendedpc/synth/pointnet.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
 using namespace bpc::segment;
+using namespace bpc::model;
+using namespace bpc::synth;
 using bpc::testing::error_message;
 namespace fs = std::filesystem;
 
@@ -100,7 +103,7 @@ TEST(SegmentLabels, SanityCheckRejectsALabelOutsideTheCategoryTable) {
   }
   for (auto& [k, v] : f->metadata()) w.set_metadata(k, v);
   w.write(dir / "label3.safetensors");
-  auto net = PointNetSeg::load(dir / "label3.safetensors");
+  auto net = load_pointnet(dir / "label3.safetensors");
   EXPECT_TRUE(net.config().category.empty());
   auto m = error_message<bpc::Error>([&] { segment_pointcloud(net, "table", random_points(100, 6)); });
   EXPECT_NE(m.find("predicted label 3 at point 0 is not a table part"), std::string::npos) << m;

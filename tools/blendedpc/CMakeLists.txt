@@ -2,7 +2,7 @@ file(GLOB cli_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(blendedpc ${cli_srcs})
 target_link_libraries(blendedpc PRIVATE
   bpc_core bpc_weights bpc_io bpc_nn bpc_text bpc_model bpc_diffusion bpc_render
-  bpc_segment bpc_edit bpc_metrics bpc_eval CLI11::CLI11)
+  bpc_segment bpc_edit bpc_metrics bpc_eval bpc_synth CLI11::CLI11)  # synth: bench's random models
 
 # The git commit for --version, refreshed at every build (the header changes
 # only when the commit does).

@@ -24,7 +24,7 @@
 #include "blendedpc/nn/kernel_path.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/model/clip_text.hpp"
-#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/progress.hpp"
@@ -303,7 +303,7 @@ int run_bench(const BenchOptions& o) {
   // raise the peak RSS.
   const fs::path clip_tmp = fs::temp_directory_path() / ("blendedpc-bench-clip-" + std::to_string(::getpid()) + ".safetensors");
   if (o.edit)
-    text::tiny_clip_text_weights(768, 12, 12, 768, text::learn_bpe_merges(text::default_prompt_corpus(), 200), 7)
+    synth::tiny_clip_text_weights(768, 12, 12, 768, synth::learn_bpe_merges(synth::default_prompt_corpus(), 200), 7)
         .write(clip_tmp);
   const double sgemm = sgemm_gflops();
   const double sgemm_blas = openblas_sgemm_gflops(threads);

@@ -37,7 +37,9 @@
 #include "blendedpc/model/inpaint_e.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/model/upsampler.hpp"
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/segment/segment.hpp"
 #include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
@@ -267,7 +269,7 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
       out.add_f32("image_features", {ps[0], c.embed_dim}, feats.data());
     }
   } else if (kind == "pointnet-seg") {
-    auto net = segment::PointNetSeg::load(model_path);
+    auto net = segment::load_pointnet(model_path);
     load_s = seconds_since(t0);
     weights::Shape ps;
     auto p = floats(*in, "points", &ps);

@@ -16,8 +16,9 @@
 #include "blendedpc/model/pointe_base.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/segment/parts.hpp"
-#include "blendedpc/segment/pointnet.hpp"
-#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/synth/pointnet.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 
 namespace fs = std::filesystem;
 
@@ -66,7 +67,7 @@ int main(int argc, char** argv) {
       auto w = bpc::model::tiny_inpaint_e_weights(cfg, seed * 1000 + (++k));
       write(w, "inpaint-e-" + c + ".safetensors");
       const auto& cat = bpc::segment::find_category(c);
-      write(bpc::segment::tiny_pointnet_seg_weights(cat.num_parts(), seed * 1000 + 100 + k, c, bpc::weights::DType::F16),
+      write(bpc::synth::tiny_pointnet_seg_weights(cat.num_parts(), seed * 1000 + 100 + k, c, bpc::weights::DType::F16),
             "pointnet-seg-" + c + ".safetensors");
     }
     write(bpc::model::tiny_upsampler_weights(bpc::model::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
@@ -78,15 +79,15 @@ int main(int argc, char** argv) {
     write(bpc::model::tiny_sdf_weights(bpc::model::sdf_config(width, layers, heads, layers, heads, sdf_points),
                                        seed * 1000 + 550),
           "sdf.safetensors");
-    std::string m = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), merges);
-    write(bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 768, m, seed * 1000 + 600),
+    std::string m = bpc::synth::learn_bpe_merges(bpc::synth::default_prompt_corpus(), merges);
+    write(bpc::synth::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 768, m, seed * 1000 + 600),
           "clip-vit-l14-text.safetensors");
     // Evaluation models: the ShapeTalk classifier (fixed architecture, F16) and a
     // tiny CLIP with both towers in one file (CLIP-sim / CLIP-dir).
-    write(bpc::model::tiny_pointnet_cls_weights(seed * 1000 + 700, bpc::model::shapetalk_classes(), bpc::weights::DType::F16),
+    write(bpc::synth::tiny_pointnet_cls_weights(seed * 1000 + 700, bpc::model::shapetalk_classes(), bpc::weights::DType::F16),
           "pointnet-cls-shapetalk.safetensors");
     {
-      auto w = bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 64, m, seed * 1000 + 800);
+      auto w = bpc::synth::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 64, m, seed * 1000 + 800);
       bpc::model::ClipVisionConfig vc;
       vc.width = clip_width;
       vc.layers = clip_layers;
@@ -95,7 +96,7 @@ int main(int argc, char** argv) {
       vc.grid = 7;
       vc.resolution = 224;
       vc.embed_dim = 64;
-      bpc::model::add_tiny_clip_vision_tensors(w, vc, seed * 1000 + 900);
+      bpc::synth::add_tiny_clip_vision_tensors(w, vc, seed * 1000 + 900);
       w.set_model("clip", {{"heads", clip_heads}, {"embed_dim", 64}});
       write(w, "clip-vit-b32.safetensors");
     }

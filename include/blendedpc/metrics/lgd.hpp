@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "blendedpc/io/point_cloud.hpp"
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
 
 namespace bpc::metrics {
 
@@ -79,7 +79,7 @@ LgdAverages changeit3d_lgd_average(const std::vector<LgdClassResult>& classes);
 io::Coords changeit3d_part_predictor_input(const io::Coords& shapetalk_points);
 // shape_net_parts_segmentor_inference for one cloud: argmax labels of the
 // per-class PointNetDenseCls on that input.
-std::vector<int> changeit3d_predict_parts(const segment::PointNetSeg& predictor, const io::Coords& shapetalk_points);
+std::vector<int> changeit3d_predict_parts(const model::PointNetSeg& predictor, const io::Coords& shapetalk_points);
 
 // ---- The paper's form ------------------------------------------------------
 
@@ -98,7 +98,7 @@ struct PaperLgdResult {
 // Segments both ShapeTalk-frame clouds with BlendedPC's path
 // (segment::segment_pointcloud on the Point-E-frame copy) and takes the Chamfer
 // outside `part_labels` (the category's label order, segment::Category).
-PaperLgdResult paper_lgd(const segment::PointNetSeg& segmenter, const std::string& category,
+PaperLgdResult paper_lgd(const model::PointNetSeg& segmenter, const std::string& category,
                          const std::vector<int>& part_labels, const io::Coords& source, const io::Coords& edited);
 
 }  // namespace bpc::metrics

@@ -68,18 +68,4 @@ class ClipVisionEncoder {
   const float* proj_ = nullptr;  // [W, E], used as x @ proj
 };
 
-// A deterministic random vision tower with the real names and layout (kind
-// "clip-vision", config {width, layers, heads, patch, resolution, embed_dim}),
-// ready to write(): for tiny test models. Values are uniform, zero mean, from
-// a splitmix64 stream per tensor (seed mixed with the name): conv1 and Linear
-// weights std 1/sqrt(fan_in), biases 0.02, LayerNorm weights 1 +- 0.05,
-// class/positional embedding and proj std 1/sqrt(W) (VisionTransformer's
-// scale). Platform independent.
-weights::SafeTensorsWriter tiny_clip_vision_weights(const ClipVisionConfig& cfg, uint64_t seed,
-                                                    const std::string& prefix = "visual.");
-// The same tensors added to an existing writer (e.g. next to a text tower in
-// one "clip" file).
-void add_tiny_clip_vision_tensors(weights::SafeTensorsWriter& w, const ClipVisionConfig& cfg, uint64_t seed,
-                                  const std::string& prefix = "visual.");
-
 }  // namespace bpc::model

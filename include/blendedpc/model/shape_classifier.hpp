@@ -27,6 +27,12 @@ namespace bpc::model {
 inline constexpr const char* kPointNetClsKind = "pointnet-cls";
 inline constexpr const char* kShapeClassifierFile = "pointnet-cls-shapetalk.safetensors";
 
+// PointNet(init_feat_dim=3, conv_dims=[64, 64, 128, 128, 1024]) (model_descriptions.py):
+// the encoder widths, its Sequential slots (conv, bn, relu per layer), the decoder widths.
+inline constexpr int kClassifierConvDims[6] = {3, 64, 64, 128, 128, 1024};
+inline constexpr int kClassifierConvIndex[5] = {0, 3, 6, 9, 12};
+inline constexpr int kClassifierFc1 = 512, kClassifierFc2 = 256;
+
 // ShapeTalk's 30 classes, alphabetical: class_name_to_idx of the released classifier.
 const std::vector<std::string>& shapetalk_classes();
 
@@ -100,13 +106,5 @@ class ShapeClassifier {
 
 // <models_dir>/pointnet-cls-shapetalk.safetensors
 std::filesystem::path shape_classifier_path(const std::filesystem::path& models_dir);
-
-// Deterministic pseudo-random weights of the full architecture (828,766
-// parameters for 30 classes; the layout is fixed) for tiny tests and
-// tools/make-tiny-weights; non-trivial BatchNorm statistics. Metadata: kind
-// pointnet-cls, config {n_classes, class_names}. dtype F32 or F16.
-weights::SafeTensorsWriter tiny_pointnet_cls_weights(uint64_t seed,
-                                                     const std::vector<std::string>& class_names = shapetalk_classes(),
-                                                     weights::DType dtype = weights::DType::F32);
 
 }  // namespace bpc::model

@@ -11,9 +11,12 @@
 
 #include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/segment/parts.hpp"
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
 
 namespace bpc::segment {
+
+// N points, one per row (geometry::Coords, the type of io::Coords).
+using Points = geometry::Coords;
 
 // Fewest points segment_pointcloud accepts. The network itself runs on any
 // N >= 1 (eval BatchNorm has no batch statistics), but below this the global
@@ -35,7 +38,7 @@ void check_points(const Points& p, const std::string& subject, int min_points = 
 struct Segmentation {
   std::vector<int> labels;   // per point of the input cloud, 0..k-1
   Points network_input;      // (N, 3) what PointNet saw (transpose of upstream's [1,3,N])
-  PointNetSegOutput output;  // logits, log_probs, trans, raw argmax
+  model::PointNetSegOutput output;  // logits, log_probs, trans, raw argmax
 };
 
 // segment_pointcloud: the input is in the Point-E frame (as BlendedPC holds it).
@@ -43,7 +46,7 @@ struct Segmentation {
 // and 4096-point clouds; for larger clouds, subsample, segment, then
 // transfer_labels back). The model's category (if its file names one) must be
 // `category`; a predicted label outside the category's table is an Error.
-Segmentation segment_pointcloud(const PointNetSeg& model, const std::string& category, const Points& pointe_points);
+Segmentation segment_pointcloud(const model::PointNetSeg& model, const std::string& category, const Points& pointe_points);
 
 // add_labels: each point of `to` takes the label of its nearest point in `from`
 // (kd-tree; identity when `to` equals `from`). Same frame for both clouds.
@@ -62,6 +65,11 @@ std::filesystem::path segmenter_path(const std::filesystem::path& models_dir, co
 // Loads the category's segmenter from a models directory (kind and category
 // checked). InputError for a category without a segmenter; Error naming the
 // path when the file is absent.
-PointNetSeg load_segmenter(const std::filesystem::path& models_dir, const std::string& category);
+model::PointNetSeg load_segmenter(const std::filesystem::path& models_dir, const std::string& category);
+
+// A PointNet part-segmentation file (model::PointNetSeg::load) with the part
+// tables' check: when its config names a category, k must be that category's
+// number of parts, and the part names default to the table's.
+model::PointNetSeg load_pointnet(const std::filesystem::path& path, model::PointNetLoadOptions options = {});
 
 }  // namespace bpc::segment

@@ -8,19 +8,17 @@
 // activations allocated per forward call (the cloud size varies per call).
 #include <Eigen/Dense>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/geometry/coords.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
-namespace bpc::segment {
+namespace bpc::model {
 
 using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-// N points, one per row (the same type as io::Coords).
-using Points = io::Coords;
-
 // Metadata kind of a part-segmentation model file.
 inline constexpr const char* kPointNetSegKind = "pointnet-seg";
 
@@ -59,6 +57,11 @@ struct PointNetLoadOptions {
   // When non-empty: the file's config category must equal it (files without a
   // category are rejected when require_kind is set).
   std::string expected_category;
+  // Called when the file's config names a category, after the config checks and
+  // before the tensors are read: checks k against the category's part table and
+  // fills cfg.parts when the file lists none (segment::load_pointnet installs the
+  // part tables of segment/parts.hpp; throws InputError naming `subject`).
+  std::function<void(const std::string& subject, PointNetSegConfig& cfg)> check_category;
 };
 
 // The output of one forward.
@@ -82,19 +85,11 @@ class PointNetSeg {
 
   // Forward of one cloud: points (N, 3) are the network input as it is (already
   // centred/scaled by the caller), the transpose of upstream's [1,3,N]. N >= 1.
-  PointNetSegOutput forward(const Points& points) const;
+  PointNetSegOutput forward(const geometry::Coords& points) const;
 
  private:
   PointNetSegConfig config_;
   std::shared_ptr<const PointNetSegWeights> w_;
 };
 
-// Deterministic pseudo-random weights of the full architecture (it has fixed
-// widths: about 1.67M parameters) for tiny tests and tools/make-tiny-weights.
-// BatchNorm statistics are non-trivial (running_var in [0.5, 1.5]) so that the
-// eval-mode path is exercised. Metadata: kind pointnet-seg, config {k, category, parts}.
-// dtype F32 or F16 (F16 halves the file to about 3.3 MB).
-weights::SafeTensorsWriter tiny_pointnet_seg_weights(int k, uint64_t seed, const std::string& category,
-                                                     weights::DType dtype = weights::DType::F32);
-
-}  // namespace bpc::segment
+}  // namespace bpc::model

@@ -1,16 +1,14 @@
-// PointNetDenseCls(k, feature_transform=False) eval forward, loader, tiny weights.
+// PointNetDenseCls(k, feature_transform=False) eval forward and loader.
 // Layer names and order follow fxia22/pointnet.pytorch pointnet/model.py.
-#include "blendedpc/segment/pointnet.hpp"
+#include "blendedpc/model/pointnet.hpp"
 
 #include <cmath>
 #include <limits>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/core/random.hpp"
-#include "blendedpc/segment/parts.hpp"
 #include "blendedpc/nn/batchnorm.hpp"
 
-namespace bpc::segment {
+namespace bpc::model {
 
 namespace {
 
@@ -91,13 +89,7 @@ PointNetSeg PointNetSeg::from_file(const SafeTensorsFile& f, const PointNetLoadO
   if (!cfg.parts.empty() && static_cast<int>(cfg.parts.size()) != cfg.k)
     throw InputError(subject, "config lists " + std::to_string(cfg.parts.size()) + " parts but k = " +
                                   std::to_string(cfg.k));
-  if (!cfg.category.empty()) {
-    const Category& cat = find_category(cfg.category);
-    if (cat.num_parts() != cfg.k)
-      throw InputError(subject, "k = " + std::to_string(cfg.k) + " but a " + cat.name + " has " +
-                                    std::to_string(cat.num_parts()) + " parts (" + cat.parts_list() + ")");
-    if (cfg.parts.empty()) cfg.parts = cat.parts;
-  }
+  if (!cfg.category.empty() && options.check_category) options.check_category(subject, cfg);
 
   auto w = std::make_shared<PointNetSegWeights>();
   w->stn_conv1 = load_dense(f, "feat.stn.conv1", 64, 3, true, "feat.stn.bn1");
@@ -126,7 +118,7 @@ PointNetSeg PointNetSeg::from_file(const SafeTensorsFile& f, const PointNetLoadO
   return net;
 }
 
-PointNetSegOutput PointNetSeg::forward(const Points& points) const {
+PointNetSegOutput PointNetSeg::forward(const geometry::Coords& points) const {
   const auto& w = *w_;
   const Eigen::Index n = points.rows();
   if (n < 1) throw InputError("PointNet input", "no points (need at least 1)");
@@ -183,97 +175,4 @@ PointNetSegOutput PointNetSeg::forward(const Points& points) const {
   return out;
 }
 
-// ---------------------------------------------------------------------------
-
-namespace {
-
-using SplitMix = bpc::SplitMix64;
-
-constexpr float kTinyGlobalDamp = 0.02f;
-
-}  // namespace
-
-weights::SafeTensorsWriter tiny_pointnet_seg_weights(int k, uint64_t seed, const std::string& category,
-                                                     weights::DType dtype) {
-  if (dtype != weights::DType::F32 && dtype != weights::DType::F16)
-    throw InputError("tiny_pointnet_seg_weights", "dtype must be F32 or F16");
-  nlohmann::json cfg;
-  if (!category.empty()) {
-    const Category& cat = segmentable_category(category);
-    if (k != cat.num_parts())
-      throw InputError("tiny_pointnet_seg_weights", "k = " + std::to_string(k) + " but a " + cat.name + " has " +
-                                                        std::to_string(cat.num_parts()) + " parts");
-    cfg["category"] = cat.name;
-    cfg["parts"] = cat.parts;
-  }
-  if (k < 1) throw InputError("tiny_pointnet_seg_weights", "k must be >= 1");
-  cfg["k"] = k;
-
-  SplitMix rng{seed * 0x2545F4914F6CDD1Dull + 0x1234567ull};
-  weights::SafeTensorsWriter wr;
-  auto put = [&](const std::string& name, const Shape& shape, const std::vector<float>& v) {
-    wr.add_floats(name, shape, v.data(), dtype);
-  };
-  // He-uniform weights (bound sqrt(6 / fan_in)) and small biases: with
-  // PyTorch's default init (1/sqrt(fan_in) for both) per-point differences
-  // shrink about 3x per layer and drown in the biases, so every point of a
-  // shape would get the same label. damp_cols/damp scale the first damp_cols
-  // input columns.
-  auto layer = [&](const std::string& name, int out, int in, bool conv, int damp_cols = 0, float damp = 1.0f) {
-    float bound = std::sqrt(6.0f / static_cast<float>(in));
-    std::vector<float> wv(size_t(out) * in), bv(out);
-    for (size_t i = 0; i < wv.size(); ++i)
-      wv[i] = rng.uniform(-bound, bound) * (int(i % in) < damp_cols ? damp : 1.0f);
-    for (auto& x : bv) x = rng.uniform(-0.01f, 0.01f);
-    put(name + ".weight", conv ? Shape{out, in, 1} : Shape{out, in}, wv);
-    put(name + ".bias", {out}, bv);
-  };
-  auto bn = [&](const std::string& name, int c) {
-    std::vector<float> g(c), b(c), m(c), v(c);
-    for (int i = 0; i < c; ++i) {
-      g[i] = rng.uniform(0.5f, 1.5f);
-      b[i] = rng.uniform(-0.1f, 0.1f);
-      m[i] = rng.uniform(-0.1f, 0.1f);
-      v[i] = rng.uniform(0.5f, 1.5f);
-    }
-    put(name + ".weight", {c}, g);
-    put(name + ".bias", {c}, b);
-    put(name + ".running_mean", {c}, m);
-    put(name + ".running_var", {c}, v);
-    int64_t tracked = 0;
-    wr.add_i64(name + ".num_batches_tracked", {}, &tracked);
-  };
-  // state_dict order: feat (stn, conv1..3, bn1..3), conv1..4, bn1..3.
-  layer("feat.stn.conv1", 64, 3, true);
-  layer("feat.stn.conv2", 128, 64, true);
-  layer("feat.stn.conv3", 1024, 128, true);
-  layer("feat.stn.fc1", 512, 1024, false);
-  layer("feat.stn.fc2", 256, 512, false);
-  layer("feat.stn.fc3", 9, 256, false);
-  bn("feat.stn.bn1", 64);
-  bn("feat.stn.bn2", 128);
-  bn("feat.stn.bn3", 1024);
-  bn("feat.stn.bn4", 512);
-  bn("feat.stn.bn5", 256);
-  layer("feat.conv1", 64, 3, true);
-  layer("feat.conv2", 128, 64, true);
-  layer("feat.conv3", 1024, 128, true);
-  bn("feat.bn1", 64);
-  bn("feat.bn2", 128);
-  bn("feat.bn3", 1024);
-  // Random weights let the global feature (the same for every point) dominate
-  // the head, so every point would get one label. Damping the global half of
-  // conv1's input makes labels vary over a shape, which tiny end-to-end tests
-  // of masking need.
-  layer("conv1", 512, 1088, true, 1024, kTinyGlobalDamp);
-  layer("conv2", 256, 512, true);
-  layer("conv3", 128, 256, true);
-  layer("conv4", k, 128, true);
-  bn("bn1", 512);
-  bn("bn2", 256);
-  bn("bn3", 128);
-  wr.set_model(kPointNetSegKind, cfg);
-  return wr;
-}
-
-}  // namespace bpc::segment
+}  // namespace bpc::model

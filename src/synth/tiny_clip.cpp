@@ -1,12 +1,15 @@
-#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 
 #include <cmath>
 #include <map>
 
+#include "blendedpc/core/error.hpp"
 #include "blendedpc/core/random.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 
-namespace bpc::text {
+namespace bpc::synth {
+
+using namespace bpc::text;  // split_words, clean_text, byte_to_unicode, Tokenizer
 
 namespace {
 std::string utf8_of(char32_t c) {
@@ -110,4 +113,66 @@ weights::SafeTensorsWriter tiny_clip_text_weights(int width, int layers, int hea
   return w;
 }
 
-}  // namespace bpc::text
+// ---------------------------------------------------------------------------
+// The CLIP vision tower (model/clip_vision.hpp).
+
+namespace {
+
+// Uniform in [-sqrt3 std, sqrt3 std] (zero mean, standard deviation std) plus mean.
+std::vector<float> uniform_values(const std::string& name, uint64_t seed, size_t n, double mean, double std) {
+  std::vector<float> v(n);
+  fill_uniform(v.data(), n, name, seed, float(mean), float(std));
+  return v;
+}
+
+}  // namespace
+
+void add_tiny_clip_vision_tensors(weights::SafeTensorsWriter& wr, const model::ClipVisionConfig& cfg, uint64_t seed,
+                                  const std::string& p) {
+  const int64_t W = cfg.width, P = cfg.patch, T = int64_t(cfg.grid) * cfg.grid + 1, E = cfg.embed_dim;
+  if (W <= 0 || P <= 0 || cfg.grid <= 0 || E <= 0 || cfg.layers <= 0 || cfg.heads <= 0 || W % cfg.heads)
+    throw InputError("tiny clip vision", "invalid config (width, patch, grid, embed_dim, layers, heads)");
+  auto add = [&](const std::string& name, const weights::Shape& shape, double mean, double std) {
+    auto v = uniform_values(p + name, seed, size_t(weights::shape_numel(shape)), mean, std);
+    wr.add_f32(p + name, shape, v.data());
+  };
+  const double emb = 1.0 / std::sqrt(double(W));
+  add("class_embedding", {W}, 0, emb);
+  add("positional_embedding", {T, W}, 0, emb);
+  add("proj", {W, E}, 0, emb);
+  add("conv1.weight", {W, 3, P, P}, 0, 1.0 / std::sqrt(double(3 * P * P)));
+  add("ln_pre.weight", {W}, 1, 0.05);
+  add("ln_pre.bias", {W}, 0, 0.02);
+  for (int i = 0; i < cfg.layers; ++i) {
+    const std::string b = "transformer.resblocks." + std::to_string(i) + ".";
+    add(b + "attn.in_proj_weight", {3 * W, W}, 0, 1.0 / std::sqrt(double(W)));
+    add(b + "attn.in_proj_bias", {3 * W}, 0, 0.02);
+    add(b + "attn.out_proj.weight", {W, W}, 0, 1.0 / std::sqrt(double(W)));
+    add(b + "attn.out_proj.bias", {W}, 0, 0.02);
+    add(b + "ln_1.weight", {W}, 1, 0.05);
+    add(b + "ln_1.bias", {W}, 0, 0.02);
+    add(b + "mlp.c_fc.weight", {4 * W, W}, 0, 1.0 / std::sqrt(double(W)));
+    add(b + "mlp.c_fc.bias", {4 * W}, 0, 0.02);
+    add(b + "mlp.c_proj.weight", {W, 4 * W}, 0, 1.0 / std::sqrt(double(4 * W)));
+    add(b + "mlp.c_proj.bias", {W}, 0, 0.02);
+    add(b + "ln_2.weight", {W}, 1, 0.05);
+    add(b + "ln_2.bias", {W}, 0, 0.02);
+  }
+  add("ln_post.weight", {W}, 1, 0.05);
+  add("ln_post.bias", {W}, 0, 0.02);
+}
+
+weights::SafeTensorsWriter tiny_clip_vision_weights(const model::ClipVisionConfig& cfg, uint64_t seed,
+                                                    const std::string& prefix) {
+  weights::SafeTensorsWriter w;
+  add_tiny_clip_vision_tensors(w, cfg, seed, prefix);
+  w.set_model("clip-vision", {{"width", cfg.width},
+                              {"layers", cfg.layers},
+                              {"heads", cfg.heads},
+                              {"patch", cfg.patch},
+                              {"resolution", cfg.grid * cfg.patch},
+                              {"embed_dim", cfg.embed_dim}});
+  return w;
+}
+
+}  // namespace bpc::synth
