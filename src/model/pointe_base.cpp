@@ -1,7 +1,7 @@
 #include "blendedpc/model/pointe_base.hpp"
 
 #include "blendedpc/core/error.hpp"
-#include "tensor_source.hpp"
+#include "blendedpc/model/tensor_source.hpp"
 #include "trunk.hpp"
 
 namespace bpc::model {
@@ -23,20 +23,6 @@ InpaintEWeights load_pointe_base_weights(TensorSource& src, const InpaintEConfig
 }
 
 }  // namespace detail
-
-weights::SafeTensorsWriter tiny_pointe_base_weights(const InpaintEConfig& cfg, uint64_t seed) {
-  detail::RandomSource src(seed);
-  detail::load_pointe_base_weights(src, cfg);
-  weights::SafeTensorsWriter wr;
-  for (auto& e : src.entries()) wr.add_f32(e.name, e.shape, e.data.data());
-  wr.set_model("pointe-base", {{"width", cfg.width},
-                               {"layers", cfg.layers},
-                               {"heads", cfg.heads},
-                               {"n_points", cfg.n_points},
-                               {"clip_dim", cfg.clip_dim},
-                               {"model", "base40M-textvec"}});
-  return wr;
-}
 
 InpaintE load_pointe_base(const std::filesystem::path& path, const LoadOptions& options) {
   auto f = weights::SafeTensorsFile::open(path);

@@ -5,7 +5,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/weights/safetensors.hpp"
-#include "tensor_source.hpp"
+#include "blendedpc/model/tensor_source.hpp"
 #include "trunk.hpp"
 
 namespace bpc::model {
@@ -176,39 +176,5 @@ double SdfModel::predict_flops(int m, int n) const {
 
 
 namespace bpc::model {
-
-SdfConfig sdf_config(int width, int encoder_layers, int encoder_heads, int decoder_layers, int decoder_heads,
-                     int n_ctx) {
-  SdfConfig c;
-  c.width = width;
-  c.encoder_layers = encoder_layers;
-  c.encoder_heads = encoder_heads;
-  c.decoder_layers = decoder_layers;
-  c.decoder_heads = decoder_heads;
-  c.n_ctx = n_ctx;
-  return c;
-}
-
-SdfConfig real_sdf_config() { return sdf_config(256, 8, 4, 4, 4, 4096); }
-
-weights::SafeTensorsWriter tiny_sdf_weights(const SdfConfig& cfg, uint64_t seed) {
-  detail::RandomSource src(seed);
-  detail::load_sdf_weights(src, cfg);
-  weights::SafeTensorsWriter wr;
-  for (auto& e : src.entries()) wr.add_f32(e.name, e.shape, e.data.data());
-  wr.set_model("pointe-sdf", {{"width", cfg.width},
-                              {"encoder_layers", cfg.encoder_layers},
-                              {"encoder_heads", cfg.encoder_heads},
-                              {"decoder_layers", cfg.decoder_layers},
-                              {"decoder_heads", cfg.decoder_heads},
-                              {"n_ctx", cfg.n_ctx}});
-  return wr;
-}
-
-SdfModel random_sdf(const SdfConfig& cfg, uint64_t seed) {
-  auto src = std::make_shared<detail::RandomSource>(seed);
-  SdfWeights w = detail::load_sdf_weights(*src, cfg);
-  return SdfModel(cfg, std::move(w), src);
-}
 
 }  // namespace bpc::model

@@ -7,7 +7,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/model/common.hpp"
-#include "tensor_source.hpp"
+#include "blendedpc/model/tensor_source.hpp"
 
 namespace bpc::model::detail {
 

@@ -7,7 +7,7 @@
 #include <new>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/synth/random_weights.hpp"
 #include "model_test_util.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
@@ -26,6 +26,7 @@ void operator delete(void* p, size_t) noexcept { std::free(p); }
 
 using namespace bpc;
 using namespace bpc::model;
+using namespace bpc::synth;
 
 namespace {
 

@@ -18,7 +18,7 @@
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
-#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/synth/random_weights.hpp"
 #include "blendedpc/model/sdf_mesh.hpp"
 #include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/kernel_path.hpp"
@@ -253,8 +253,8 @@ struct SdfBench {
 
 SdfBench bench_sdf(const BenchOptions& o) {
   SdfBench r;
-  const model::SdfConfig cfg = model::real_sdf_config();
-  model::SdfModel sdf = model::random_sdf(cfg, 21);
+  const model::SdfConfig cfg = synth::real_sdf_config();
+  model::SdfModel sdf = synth::random_sdf(cfg, 21);
   const int n = cfg.n_ctx;
   std::vector<float> cloud(3 * size_t(n));
   fill(cloud, 22, -0.45f, 0.45f);
@@ -314,9 +314,9 @@ int run_bench(const BenchOptions& o) {
 
   // Inpaint-E at the real size (base40M-textvec + 12 control blocks); the
   // unused backbone.resblocks are not generated.
-  const model::InpaintEConfig icfg = model::inpaint_e_config(512, 12, 8, 1024, /*plain_blocks=*/false);
+  const model::InpaintEConfig icfg = synth::inpaint_e_config(512, 12, 8, 1024, /*plain_blocks=*/false);
   double t_gen = now_s();
-  model::InpaintE inpaint = model::random_inpaint_e(icfg, 1, 2);
+  model::InpaintE inpaint = synth::random_inpaint_e(icfg, 1, 2);
   t_gen = now_s() - t_gen;
   const int n = icfg.n_points;
   std::vector<float> x(2 * 6 * n), emb(2 * icfg.clip_dim, 0.f), guidance(6 * n), out(2 * 12 * n);
@@ -345,9 +345,9 @@ int run_bench(const BenchOptions& o) {
   }
 
   double t_up = 0, f_up = 0, f_up_upstream = 0, t_up16_out = 0, dev_up16_out = 0;
-  model::UpsamplerConfig ucfg = model::upsampler_config(512, 12, 8, 3072, 1024);
+  model::UpsamplerConfig ucfg = synth::upsampler_config(512, 12, 8, 3072, 1024);
   if (!o.skip_upsampler) {
-    model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
+    model::Upsampler up = synth::random_upsampler(ucfg, 2, 1);
     std::vector<float> ux(6 * ucfg.n_points), low(6 * ucfg.cond_points), uout(12 * ucfg.n_points);
     fill(ux, 3, -1.f, 1.f);
     fill(low, 4, 0.f, 0.4f);
@@ -434,7 +434,7 @@ int run_bench(const BenchOptions& o) {
   std::vector<KnobDeviation> deviations;
   if (o.edit) {
     if (o.skip_upsampler) throw InputError("--edit", "needs the upsampler (drop --no-upsampler)");
-    model::Upsampler up = model::random_upsampler(ucfg, 2, 1);
+    model::Upsampler up = synth::random_upsampler(ucfg, 2, 1);
     // A CLIP ViT-L/14-sized text tower (width 768, 12 layers, 12 heads; a
     // small BPE vocabulary, as only the prompt's embedding rows are touched
     // anyway), loaded and run on two prompts and kept for the edit, so the
@@ -525,10 +525,10 @@ int run_bench(const BenchOptions& o) {
   // ---- deviation of each knob from full fidelity, on a mid-size model (full runs, same seed)
   if (o.deviation) {
     if (o.skip_upsampler) throw InputError("--deviation", "needs the upsampler (drop --no-upsampler)");
-    const model::InpaintEConfig dcfg = model::inpaint_e_config(o.dev_width, o.dev_layers, o.dev_heads, 1024, false);
-    const model::UpsamplerConfig ducfg = model::upsampler_config(o.dev_width, o.dev_layers, o.dev_heads, 3072, 1024);
-    model::InpaintE dbase = model::random_inpaint_e(dcfg, 11, 2);
-    model::Upsampler dup = model::random_upsampler(ducfg, 12, 1);
+    const model::InpaintEConfig dcfg = synth::inpaint_e_config(o.dev_width, o.dev_layers, o.dev_heads, 1024, false);
+    const model::UpsamplerConfig ducfg = synth::upsampler_config(o.dev_width, o.dev_layers, o.dev_heads, 3072, 1024);
+    model::InpaintE dbase = synth::random_inpaint_e(dcfg, 11, 2);
+    model::Upsampler dup = synth::random_upsampler(ducfg, 12, 1);
     const int dn = dcfg.n_points;
     edit::EditInputs in;
     in.full_guidance.resize(size_t(6) * dn);

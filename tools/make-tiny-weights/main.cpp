@@ -12,7 +12,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/model/clip_vision.hpp"
 #include "blendedpc/model/shape_classifier.hpp"
-#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/synth/random_weights.hpp"
 #include "blendedpc/model/pointe_base.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/segment/parts.hpp"
@@ -63,20 +63,20 @@ int main(int argc, char** argv) {
     };
     uint64_t k = 0;
     for (auto& c : cats) {
-      auto cfg = bpc::model::inpaint_e_config(width, layers, heads, points);
-      auto w = bpc::model::tiny_inpaint_e_weights(cfg, seed * 1000 + (++k));
+      auto cfg = bpc::synth::inpaint_e_config(width, layers, heads, points);
+      auto w = bpc::synth::tiny_inpaint_e_weights(cfg, seed * 1000 + (++k));
       write(w, "inpaint-e-" + c + ".safetensors");
       const auto& cat = bpc::segment::find_category(c);
       write(bpc::synth::tiny_pointnet_seg_weights(cat.num_parts(), seed * 1000 + 100 + k, c, bpc::weights::DType::F16),
             "pointnet-seg-" + c + ".safetensors");
     }
-    write(bpc::model::tiny_upsampler_weights(bpc::model::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
+    write(bpc::synth::tiny_upsampler_weights(bpc::synth::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
           "upsampler.safetensors");
     // Plain Point-E base40M-textvec (generate): the Inpaint-E trunk without control blocks.
-    write(bpc::model::tiny_pointe_base_weights(bpc::model::inpaint_e_config(width, layers, heads, points), seed * 1000 + 540),
+    write(bpc::synth::tiny_pointe_base_weights(bpc::synth::inpaint_e_config(width, layers, heads, points), seed * 1000 + 540),
           "pointe-base40m-textvec.safetensors");
     // Point-E's SDF model (mesh): tiny width and context, the real layer layout.
-    write(bpc::model::tiny_sdf_weights(bpc::model::sdf_config(width, layers, heads, layers, heads, sdf_points),
+    write(bpc::synth::tiny_sdf_weights(bpc::synth::sdf_config(width, layers, heads, layers, heads, sdf_points),
                                        seed * 1000 + 550),
           "sdf.safetensors");
     std::string m = bpc::synth::learn_bpe_merges(bpc::synth::default_prompt_corpus(), merges);

@@ -146,4 +146,11 @@ class InpaintE {
   DebugHook debug_;
 };
 
+// The loader behind load_inpaint_e, on any tensor source (synth/random_weights.hpp
+// generates through it): the upstream state_dict order.
+namespace detail {
+class TensorSource;
+InpaintEWeights load_inpaint_e_weights(TensorSource& src, const InpaintEConfig& cfg);
+}  // namespace detail
+
 }  // namespace bpc::model

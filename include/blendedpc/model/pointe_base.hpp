@@ -15,7 +15,11 @@ namespace bpc::model {
 // in the tensors: the model takes any number of points).
 InpaintE load_pointe_base(const std::filesystem::path& path, const LoadOptions& options = {});
 
-// A generated file of that layout (model/random_weights.hpp conventions), for the tiny CLI tests.
-weights::SafeTensorsWriter tiny_pointe_base_weights(const InpaintEConfig& cfg, uint64_t seed);
+// The loader behind load_pointe_base, on any tensor source (synth/random_weights.hpp
+// generates through it): the upstream state_dict order of CLIPImagePointDiffusionTransformer.
+namespace detail {
+class TensorSource;
+InpaintEWeights load_pointe_base_weights(TensorSource& src, const InpaintEConfig& cfg);
+}  // namespace detail
 
 }  // namespace bpc::model

@@ -112,19 +112,3 @@ SdfWeights load_sdf_weights(TensorSource& src, const SdfConfig& cfg);
 }  // namespace detail
 
 }  // namespace bpc::model
-
-namespace bpc::weights {
-class SafeTensorsWriter;
-}
-
-namespace bpc::model {
-
-// Deterministic generated SDF weights (model/random_weights.hpp conventions):
-// a "pointe-sdf" file for the tiny CLI tests, or the model in memory (bench).
-SdfConfig sdf_config(int width, int encoder_layers, int encoder_heads, int decoder_layers, int decoder_heads,
-                     int n_ctx);
-SdfConfig real_sdf_config();  // point_e/models/configs.py MODEL_CONFIGS["sdf"]
-weights::SafeTensorsWriter tiny_sdf_weights(const SdfConfig& cfg, uint64_t seed);
-SdfModel random_sdf(const SdfConfig& cfg, uint64_t seed);
-
-}  // namespace bpc::model

@@ -83,4 +83,11 @@ class Upsampler {
   DebugHook debug_;
 };
 
+// The loader behind load_upsampler, on any tensor source (synth/random_weights.hpp
+// generates through it): the upstream state_dict order.
+namespace detail {
+class TensorSource;
+UpsamplerWeights load_upsampler_weights(TensorSource& src, const UpsamplerConfig& cfg);
+}  // namespace detail
+
 }  // namespace bpc::model

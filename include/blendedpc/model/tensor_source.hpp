@@ -1,8 +1,9 @@
 #pragma once
 // Where a model's weight views come from: a mapped safetensors file, or an
-// arena of generated values. The loaders request every tensor by name and
-// shape through this interface, so the random generators produce exactly the
-// names and order the loaders expect (one list of names, in the loaders).
+// arena of generated values (synth/random_weights.hpp). The loaders request
+// every tensor by name and shape through this interface, so the random
+// generators produce exactly the names and order the loaders expect (one list
+// of names, in the loaders).
 #include <deque>
 #include <memory>
 #include <string>
@@ -48,28 +49,6 @@ class FileSource final : public TensorSource {
 
  private:
   std::shared_ptr<weights::SafeTensorsFile> f_;
-};
-
-// Generates each requested tensor deterministically and keeps it.
-class RandomSource final : public TensorSource {
- public:
-  struct Entry {
-    std::string name;
-    weights::Shape shape;
-    std::vector<float> data;
-  };
-  // has() is false for names starting with one of `absent_prefixes` (the
-  // optional tensors not to generate), true otherwise.
-  explicit RandomSource(uint64_t seed, std::vector<std::string> absent_prefixes = {})
-      : seed_(seed), absent_(std::move(absent_prefixes)) {}
-  bool has(const std::string& name) const override;
-  const float* get(const std::string& name, const weights::Shape& shape) override;
-  const std::deque<Entry>& entries() const { return entries_; }
-
- private:
-  uint64_t seed_;
-  std::vector<std::string> absent_;
-  std::deque<Entry> entries_;  // deque: pointers stay valid as it grows
 };
 
 }  // namespace bpc::model::detail

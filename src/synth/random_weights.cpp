@@ -1,15 +1,14 @@
-#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/synth/random_weights.hpp"
 
 #include <cmath>
 
 #include "blendedpc/core/random.hpp"
-#include "tensor_source.hpp"
+#include "blendedpc/model/pointe_base.hpp"
+#include "random_source.hpp"
 
-namespace bpc::model {
+namespace bpc::synth {
 
-namespace detail {
-InpaintEWeights load_inpaint_e_weights(TensorSource& src, const InpaintEConfig& cfg);
-UpsamplerWeights load_upsampler_weights(TensorSource& src, const UpsamplerConfig& cfg);
+using namespace bpc::model;
 
 namespace {
 bool ends_with(const std::string& s, const std::string& suffix) {
@@ -46,8 +45,6 @@ const float* RandomSource::get(const std::string& name, const weights::Shape& sh
   return entries_.back().data.data();
 }
 
-}  // namespace detail
-
 InpaintEConfig inpaint_e_config(int width, int layers, int heads, int n_points, bool plain_blocks) {
   InpaintEConfig c;
   c.width = width;
@@ -69,14 +66,14 @@ UpsamplerConfig upsampler_config(int width, int layers, int heads, int n_points,
 }
 
 namespace {
-void to_writer(const detail::RandomSource& src, weights::SafeTensorsWriter& wr) {
+void to_writer(const RandomSource& src, weights::SafeTensorsWriter& wr) {
   for (auto& e : src.entries()) wr.add_f32(e.name, e.shape, e.data.data());
 }
 }  // namespace
 
 weights::SafeTensorsWriter tiny_inpaint_e_weights(const InpaintEConfig& cfg, uint64_t seed) {
-  detail::RandomSource src(seed);
-  detail::load_inpaint_e_weights(src, cfg);
+  RandomSource src(seed);
+  model::detail::load_inpaint_e_weights(src, cfg);
   weights::SafeTensorsWriter wr;
   to_writer(src, wr);
   wr.set_model("inpaint-e", {{"width", cfg.width},
@@ -88,8 +85,8 @@ weights::SafeTensorsWriter tiny_inpaint_e_weights(const InpaintEConfig& cfg, uin
 }
 
 weights::SafeTensorsWriter tiny_upsampler_weights(const UpsamplerConfig& cfg, uint64_t seed) {
-  detail::RandomSource src(seed);
-  detail::load_upsampler_weights(src, cfg);
+  RandomSource src(seed);
+  model::detail::load_upsampler_weights(src, cfg);
   weights::SafeTensorsWriter wr;
   to_writer(src, wr);
   wr.set_model("upsampler", {{"width", cfg.width},
@@ -102,15 +99,63 @@ weights::SafeTensorsWriter tiny_upsampler_weights(const UpsamplerConfig& cfg, ui
 }
 
 InpaintE random_inpaint_e(const InpaintEConfig& cfg, uint64_t seed, int max_batch) {
-  auto src = std::make_shared<detail::RandomSource>(seed);
-  InpaintEWeights w = detail::load_inpaint_e_weights(*src, cfg);
+  auto src = std::make_shared<RandomSource>(seed);
+  InpaintEWeights w = model::detail::load_inpaint_e_weights(*src, cfg);
   return InpaintE(cfg, std::move(w), src, max_batch);
 }
 
 Upsampler random_upsampler(const UpsamplerConfig& cfg, uint64_t seed, int max_batch) {
-  auto src = std::make_shared<detail::RandomSource>(seed);
-  UpsamplerWeights w = detail::load_upsampler_weights(*src, cfg);
+  auto src = std::make_shared<RandomSource>(seed);
+  UpsamplerWeights w = model::detail::load_upsampler_weights(*src, cfg);
   return Upsampler(cfg, std::move(w), src, max_batch);
 }
 
-}  // namespace bpc::model
+weights::SafeTensorsWriter tiny_pointe_base_weights(const InpaintEConfig& cfg, uint64_t seed) {
+  RandomSource src(seed);
+  model::detail::load_pointe_base_weights(src, cfg);
+  weights::SafeTensorsWriter wr;
+  for (auto& e : src.entries()) wr.add_f32(e.name, e.shape, e.data.data());
+  wr.set_model("pointe-base", {{"width", cfg.width},
+                               {"layers", cfg.layers},
+                               {"heads", cfg.heads},
+                               {"n_points", cfg.n_points},
+                               {"clip_dim", cfg.clip_dim},
+                               {"model", "base40M-textvec"}});
+  return wr;
+}
+
+SdfConfig sdf_config(int width, int encoder_layers, int encoder_heads, int decoder_layers, int decoder_heads,
+                     int n_ctx) {
+  SdfConfig c;
+  c.width = width;
+  c.encoder_layers = encoder_layers;
+  c.encoder_heads = encoder_heads;
+  c.decoder_layers = decoder_layers;
+  c.decoder_heads = decoder_heads;
+  c.n_ctx = n_ctx;
+  return c;
+}
+
+SdfConfig real_sdf_config() { return sdf_config(256, 8, 4, 4, 4, 4096); }
+
+weights::SafeTensorsWriter tiny_sdf_weights(const SdfConfig& cfg, uint64_t seed) {
+  RandomSource src(seed);
+  model::detail::load_sdf_weights(src, cfg);
+  weights::SafeTensorsWriter wr;
+  for (auto& e : src.entries()) wr.add_f32(e.name, e.shape, e.data.data());
+  wr.set_model("pointe-sdf", {{"width", cfg.width},
+                              {"encoder_layers", cfg.encoder_layers},
+                              {"encoder_heads", cfg.encoder_heads},
+                              {"decoder_layers", cfg.decoder_layers},
+                              {"decoder_heads", cfg.decoder_heads},
+                              {"n_ctx", cfg.n_ctx}});
+  return wr;
+}
+
+SdfModel random_sdf(const SdfConfig& cfg, uint64_t seed) {
+  auto src = std::make_shared<RandomSource>(seed);
+  SdfWeights w = model::detail::load_sdf_weights(*src, cfg);
+  return SdfModel(cfg, std::move(w), src);
+}
+
+}  // namespace bpc::synth
