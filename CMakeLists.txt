@@ -69,7 +69,8 @@ include(cmake/modules.cmake)
 include(cmake/embed.cmake)
 
 # Library modules, in dependency order: bpc_module(name DEPS ...).
-# Each module is src/<name>/*.cpp with headers in include/blendedpc/<name>/.
+# Each module is src/<name>/*.cpp with headers in include/blendedpc/<name>/;
+# DEPS are exactly the modules and libraries its sources and headers include.
 bpc_module(core    DEPS nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX PkgConfig::OPENBLAS OpenSSL::Crypto)
 bpc_module(weights DEPS bpc_core nlohmann_json::nlohmann_json)
 bpc_module(geometry DEPS bpc_core Eigen3::Eigen)
@@ -79,23 +80,25 @@ bpc_module(geometry DEPS bpc_core Eigen3::Eigen)
 set_source_files_properties(src/geometry/marching_cubes.cpp src/model/sdf_mesh.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 bpc_module(io      DEPS bpc_core bpc_geometry Eigen3::Eigen ZLIB::ZLIB)
 bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
-bpc_module(text    DEPS bpc_nn bpc_weights ZLIB::ZLIB)
-bpc_module(model   DEPS bpc_nn bpc_weights bpc_geometry)
-bpc_module(diffusion DEPS bpc_model bpc_weights)
-bpc_module(render  DEPS bpc_io PNG::PNG)
+bpc_module(text    DEPS bpc_core ZLIB::ZLIB)
+bpc_module(model   DEPS bpc_core bpc_weights bpc_nn bpc_geometry Eigen3::Eigen)
+bpc_module(diffusion DEPS bpc_core bpc_weights nlohmann_json::nlohmann_json)
+bpc_module(render  DEPS bpc_core bpc_geometry bpc_io Eigen3::Eigen nlohmann_json::nlohmann_json PNG::PNG ZLIB::ZLIB)
 bpc_embed(bpc_render src/render/viewer.html viewer_template)  # render/viewer.hpp's page
-bpc_module(segment DEPS bpc_model bpc_nn bpc_weights bpc_io)
+bpc_module(segment DEPS bpc_core bpc_geometry bpc_model)
 # Tiny/random weight generators: linked by the tests, bench and make-tiny-weights only.
-bpc_module(synth INTERNAL DEPS bpc_model bpc_segment bpc_text)
-bpc_module(metrics DEPS bpc_model bpc_nn bpc_render bpc_text bpc_segment bpc_io)
-# edit uses the shape classifier (model/shape_classifier) to infer a category.
-bpc_module(edit    DEPS bpc_diffusion bpc_text bpc_segment bpc_io bpc_render bpc_metrics)
-bpc_module(eval    DEPS bpc_edit bpc_metrics)
+bpc_module(synth INTERNAL DEPS bpc_core bpc_weights bpc_model bpc_segment bpc_text)
+bpc_module(metrics DEPS bpc_core bpc_geometry bpc_io bpc_model bpc_render bpc_segment bpc_text Eigen3::Eigen)
+bpc_module(edit    DEPS bpc_core bpc_weights bpc_nn bpc_geometry bpc_io bpc_text bpc_model bpc_diffusion
+                        bpc_render bpc_segment nlohmann_json::nlohmann_json)
+bpc_module(eval    DEPS bpc_core bpc_geometry bpc_io bpc_model bpc_segment bpc_metrics bpc_edit
+                        Eigen3::Eigen nlohmann_json::nlohmann_json)
 # The web app (blendedpc serve) needs Debian's cpp-httplib (libcpp-httplib-dev);
 # without it the rest builds and `serve` says what to install.
 pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
 if(HTTPLIB_FOUND)
-  bpc_module(serve DEPS bpc_edit bpc_render bpc_segment PkgConfig::HTTPLIB)
+  bpc_module(serve DEPS bpc_core bpc_nn bpc_io bpc_render bpc_segment bpc_edit nlohmann_json::nlohmann_json
+                       PkgConfig::HTTPLIB)
   bpc_embed(bpc_serve src/serve/app.html serve_app)  # the app page
 else()
   message(STATUS "cpp-httplib not found (apt-get install libcpp-httplib-dev): blendedpc serve is not built")

@@ -1,29 +1,15 @@
-# bpc_module(<name> DEPS <targets...>)
+# bpc_module(<name> [INTERNAL] DEPS <targets...>)
 # Builds src/<name>/*.cpp into the static library bpc_<name>, exported as
-# blendedpc::<name> (an alias of that name exists in the build tree too). A
-# module whose folder has no sources yet becomes an INTERFACE library carrying
-# its deps, so the dependency graph in the top-level CMakeLists can be written
-# once. Every module is installed and exported by bpc_install_modules(), except an
-# INTERNAL one (built for the tests and tools of this tree only).
+# blendedpc::<name> (an alias of that name exists in the build tree too), linking
+# DEPS publicly. Every module is installed and exported by bpc_install_modules(),
+# except an INTERNAL one (built for the tests and tools of this tree only).
 function(bpc_module name)
   cmake_parse_arguments(M "INTERNAL" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${name}/*.cpp)
-  set(existing_deps "")
-  foreach(d IN LISTS M_DEPS)
-    if(TARGET ${d})
-      list(APPEND existing_deps ${d})
-    endif()
-  endforeach()
-  set(includes $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-  if(srcs)
-    add_library(bpc_${name} STATIC ${srcs})
-    target_include_directories(bpc_${name} PUBLIC ${includes})
-    target_link_libraries(bpc_${name} PUBLIC ${existing_deps})
-  else()
-    add_library(bpc_${name} INTERFACE)
-    target_include_directories(bpc_${name} INTERFACE ${includes})
-    target_link_libraries(bpc_${name} INTERFACE ${existing_deps})
-  endif()
+  add_library(bpc_${name} STATIC ${srcs})
+  target_include_directories(bpc_${name} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(bpc_${name} PUBLIC ${M_DEPS})
   set_target_properties(bpc_${name} PROPERTIES EXPORT_NAME ${name})
   add_library(blendedpc::${name} ALIAS bpc_${name})
   if(NOT M_INTERNAL)
@@ -54,7 +40,7 @@ function(bpc_tests name)
         set(exe test_${name}_oracle)
       endif()
       add_executable(${exe} ${${kind}})
-      if(TARGET bpc_${name})
+      if(NOT name STREQUAL "cli")
         target_link_libraries(${exe} PRIVATE bpc_${name})
       endif()
       target_link_libraries(${exe} PRIVATE bpc_testing GTest::gtest GTest::gtest_main)

@@ -12,10 +12,10 @@ target_compile_definitions(bpc_testing PRIVATE
 
 # One test folder per module; each gets test_<module> and test_<module>_oracle.
 foreach(m core weights geometry io nn text model diffusion render segment edit metrics eval)
-  if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${m})
-    bpc_tests(${m})
-  endif()
+  bpc_tests(${m})
 endforeach()
+# tests/segment reads ShapeTalk CSVs and clouds (io) beside the module under test.
+target_link_libraries(test_segment PRIVATE bpc_io)
 
 # tests/io/compressed_real_test.cpp: LZF streams from liblzf itself (test only;
 # the test skips without it).
@@ -27,7 +27,7 @@ endif()
 
 # Install into a temporary prefix; run the installed binary; build a consumer
 # with find_package(blendedpc) and pkg-config (label install).
-if(BLENDEDPC_INSTALL AND TARGET blendedpc AND TARGET make-tiny-weights AND NOT CMAKE_CROSSCOMPILING)
+if(BLENDEDPC_INSTALL AND NOT CMAKE_CROSSCOMPILING)
   add_test(NAME install.PrefixRunsAndBuildsAConsumer
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
                    $<TARGET_FILE:make-tiny-weights> ${CMAKE_COMMAND})
@@ -35,53 +35,37 @@ if(BLENDEDPC_INSTALL AND TARGET blendedpc AND TARGET make-tiny-weights AND NOT C
 endif()
 
 # BLENDEDPC_KERNEL: an unknown path, or one this CPU lacks, is refused at start-up (exit 2, a clear message).
-if(TARGET blendedpc)
-  add_test(NAME cli.KernelSwitchRejectsAnUnknownPath
-           COMMAND ${CMAKE_COMMAND} -E env BLENDEDPC_KERNEL=sse1 ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:blendedpc>
-                   info x.safetensors)
-  set_tests_properties(cli.KernelSwitchRejectsAnUnknownPath PROPERTIES LABELS "tiny;cli" WILL_FAIL FALSE
-                       PASS_REGULAR_EXPRESSION "blendedpc: error: BLENDEDPC_KERNEL: 'sse1' is not one of auto, portable, avx2, avx512")
-endif()
+add_test(NAME cli.KernelSwitchRejectsAnUnknownPath
+         COMMAND ${CMAKE_COMMAND} -E env BLENDEDPC_KERNEL=sse1 ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:blendedpc>
+                 info x.safetensors)
+set_tests_properties(cli.KernelSwitchRejectsAnUnknownPath PROPERTIES LABELS "tiny;cli" WILL_FAIL FALSE
+                     PASS_REGULAR_EXPRESSION "blendedpc: error: BLENDEDPC_KERNEL: 'sse1' is not one of auto, portable, avx2, avx512")
 
 # CLI tests (label cli / tiny) run the real executable.
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/cli)
-  bpc_tests(cli)
-endif()
+bpc_tests(cli)
 
 # Fuzz targets replayed over their corpus and regression inputs (label fuzz-replay), and
 # short libFuzzer runs (label fuzz).
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
-  add_subdirectory(fuzz)
-endif()
+add_subdirectory(fuzz)
 
 # Headless-Chromium tests of the viewer page and the web app (label browser).
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/browser AND TARGET blendedpc AND TARGET make-tiny-weights)
-  add_subdirectory(browser)
-endif()
+add_subdirectory(browser)
 
 # Converter round trips (label convert): Python tests driving scripts/convert.py and tools/bpc-forward.
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/convert)
-  add_subdirectory(convert)
-endif()
+add_subdirectory(convert)
 
 # The demo-model trainer's export against the engine (label convert).
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/train)
-  add_subdirectory(train)
-endif()
+add_subdirectory(train)
 
 # eval: its CLI tests (tests/eval/eval_cli_test.cpp) run the real executable on
 # tiny weights; the Slurm test (label slurm) drives scripts/slurm/ on a
 # single-node localhost cluster and skips (exit 77) where Slurm cannot run.
-if(TARGET test_eval)
-  add_dependencies(test_eval blendedpc make-tiny-weights)
-endif()
-if(EXISTS ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh AND TARGET blendedpc AND TARGET make-tiny-weights)
-  add_test(NAME slurm.EvalArrayMergeEqualsUnshardedReport
-           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh
-                   $<TARGET_FILE:blendedpc> $<TARGET_FILE:make-tiny-weights>)
-  set_tests_properties(slurm.EvalArrayMergeEqualsUnshardedReport PROPERTIES
-                       LABELS "slurm" SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL ON)
-endif()
+add_dependencies(test_eval blendedpc make-tiny-weights)
+add_test(NAME slurm.EvalArrayMergeEqualsUnshardedReport
+         COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm/test-local-slurm.sh
+                 $<TARGET_FILE:blendedpc> $<TARGET_FILE:make-tiny-weights>)
+set_tests_properties(slurm.EvalArrayMergeEqualsUnshardedReport PROPERTIES
+                     LABELS "slurm" SKIP_RETURN_CODE 77 TIMEOUT 1200 RUN_SERIAL ON)
 
 # Documentation checks (label docs, tests/docs/check_docs.py, Python standard library
 # only): links and image paths of every tracked *.md, README / docs/cli.md against
@@ -98,9 +82,7 @@ if(BPC_DOCS_PYTHON)
 endif()
 
 # bench --reference reads its file before any work: a missing or malformed file is bad input (exit 2).
-if(TARGET blendedpc)
-  add_test(NAME cli.BenchReferenceBadFileIsBadInput
-           COMMAND sh -c "printf '[1, 2]' > \"$1/bad-reference.json\"; \"$0\" bench --reference \"$1/no-such-reference.json\" 2>\"$1/e1\"; a=$?; \"$0\" bench --reference \"$1/bad-reference.json\" 2>\"$1/e2\"; b=$?; cat \"$1/e1\" \"$1/e2\"; test $a -eq 2 && test $b -eq 2 && grep -q 'no-such-reference.json: cannot open' \"$1/e1\" && grep -q 'bad-reference.json: expected a JSON object' \"$1/e2\""
-                   $<TARGET_FILE:blendedpc> ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(cli.BenchReferenceBadFileIsBadInput PROPERTIES LABELS "cli;docs")
-endif()
+add_test(NAME cli.BenchReferenceBadFileIsBadInput
+         COMMAND sh -c "printf '[1, 2]' > \"$1/bad-reference.json\"; \"$0\" bench --reference \"$1/no-such-reference.json\" 2>\"$1/e1\"; a=$?; \"$0\" bench --reference \"$1/bad-reference.json\" 2>\"$1/e2\"; b=$?; cat \"$1/e1\" \"$1/e2\"; test $a -eq 2 && test $b -eq 2 && grep -q 'no-such-reference.json: cannot open' \"$1/e1\" && grep -q 'bad-reference.json: expected a JSON object' \"$1/e2\""
+                 $<TARGET_FILE:blendedpc> ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli.BenchReferenceBadFileIsBadInput PROPERTIES LABELS "cli;docs")

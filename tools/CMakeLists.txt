@@ -1,10 +1,6 @@
 add_subdirectory(blendedpc)
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/make-tiny-weights)
-  add_subdirectory(make-tiny-weights)
-endif()
-if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/bpc-forward)
-  add_subdirectory(bpc-forward)
-endif()
+add_subdirectory(make-tiny-weights)
+add_subdirectory(bpc-forward)
 
 # Cross builds with an emulator (scripts/test-arm64.sh): the tests start these
 # tools by path (tools/<name>/<name>); there the path is a script running the
