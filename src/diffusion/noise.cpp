@@ -270,12 +270,7 @@ SeededNoise& StageSeededNoise::stream(const NoiseRole& role) {
   const std::string key = role.run + "/" + role.stage;
   for (auto& [k, s] : streams_)
     if (k == key) return *s;
-  // The key's FNV-1a mixed into the seed, then splitmix64's finaliser.
-  uint64_t z = seed_ + 0x9e3779b97f4a7c15ull * (fnv1a(key) | 1);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  z ^= z >> 31;
-  streams_.emplace_back(key, std::make_unique<SeededNoise>(z));
+  streams_.emplace_back(key, std::make_unique<SeededNoise>(keyed_seed(seed_, key)));
   return *streams_.back().second;
 }
 

@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/blended.hpp"
 
 #include <algorithm>
@@ -15,10 +16,6 @@ using diffusion::NoiseRecord;
 using diffusion::NoiseRole;
 
 namespace {
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 bool uses_cfg(double s) { return s != 0.0 && s != 1.0; }
 
 // Sets the kept points of x [6, n] from ref [6, n], all six channels.

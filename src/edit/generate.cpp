@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/generate.hpp"
 
 #include <unistd.h>
@@ -29,12 +30,6 @@
 namespace bpc::edit {
 
 namespace fs = std::filesystem;
-
-namespace {
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-}  // namespace
 
 PlainPointEEps::PlainPointEEps(model::InpaintE& model, std::span<const float> text)
     : model_(model), n_(model.config().n_points) {
@@ -84,7 +79,7 @@ TextToCloud sample_text_to_cloud(model::InpaintE& base, model::Upsampler* up, st
     unscale_channels(r.base, n);
     r.base_calls = s.denoiser_calls;
   }
-  r.seconds_base = since(t0);
+  r.seconds_base = seconds_since(t0);
   if (!up) {
     r.samples = r.base;
     return r;
@@ -111,7 +106,7 @@ TextToCloud sample_text_to_cloud(model::InpaintE& base, model::Upsampler* up, st
     std::copy_n(r.base.data() + size_t(c) * n, n, r.samples.data() + size_t(c) * (n + m));
     std::copy_n(s.den.data() + size_t(c) * m, m, r.samples.data() + size_t(c) * (n + m) + n);
   }
-  r.seconds_upsample = since(t0);
+  r.seconds_upsample = seconds_since(t0);
   return r;
 }
 
@@ -227,7 +222,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
       for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
       io::write_mesh_ply(stage / "mesh.ply", m);
       files.push_back("mesh.ply");
-      mesh_s = since(t0);
+      mesh_s = seconds_since(t0);
     }
     nlohmann::ordered_json meta;
     meta["tool"] = "blendedpc generate";
@@ -250,7 +245,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
     meta["models"] = models;
     meta["denoiser_calls"] = {{"base", r.base_calls}, {"upsampler", r.upsampler_calls}};
     meta["seconds"] = {{"base", r.seconds_base}, {"upsample", r.seconds_upsample}, {"mesh", mesh_s},
-                       {"total", since(t_start)}};
+                       {"total", seconds_since(t_start)}};
     meta["files"] = files;
     write_text_atomically(stage / "metadata.json", meta.dump(2) + "\n");
     files.push_back("metadata.json");
@@ -264,7 +259,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   sum.out_dir = out;
   sum.files = files;
   sum.points = total;
-  sum.seconds_total = since(t_start);
+  sum.seconds_total = seconds_since(t_start);
   return sum;
 }
 

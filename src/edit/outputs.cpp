@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/outputs.hpp"
 
 #include <unistd.h>
@@ -370,7 +371,7 @@ int upsample_edit_folder(EditSession& session, const fs::path& dir, const Upsamp
   int64_t calls = 0;
   const auto t0 = std::chrono::steady_clock::now();
   oc.result.samples = session.upsample(base, req, progress, &calls);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double secs = seconds_since(t0);
   oc.part_indices.clear();
   for (int64_t i : f->ints("part_indices")) oc.part_indices.push_back(int(i));
   oc.parts = meta.value("parts", std::vector<std::string>{});

@@ -1,3 +1,4 @@
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/edit/prepare.hpp"
 
 #include <algorithm>
@@ -11,8 +12,7 @@ namespace bpc::edit {
 namespace fs = std::filesystem;
 
 InputFrame detect_frame(const fs::path& path, const std::string& up) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  const std::string ext = to_lower(path.extension().string());
   if (ext == ".npz") {
     auto arrays = io::read_npz_arrays(path);
     if (arrays.count("pointcloud")) return InputFrame::shapetalk_npz;

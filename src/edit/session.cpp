@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/session.hpp"
 
 #include <algorithm>
@@ -28,15 +29,6 @@ namespace fs = std::filesystem;
 using Json = nlohmann::ordered_json;
 
 namespace {
-
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  return s;
-}
 
 fs::path require_model(const fs::path& dir, const std::string& name, const std::string& or_else = "") {
   fs::path p = dir / name;
@@ -515,7 +507,7 @@ EditOutcome EditSession::run(const PreparedShape& shape, const EditRequest& req,
   out.result.copy_reused = copy_reused;
   if (req.postprocess) postprocess(shape, out);
   if (req.record_noise) out.noise_record = std::move(record);
-  out.seconds_total = since(t0);
+  out.seconds_total = seconds_since(t0);
   return out;
 }
 

@@ -1,3 +1,4 @@
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/io/mesh_write.hpp"
 
 #include <algorithm>
@@ -19,9 +20,7 @@ void put(std::vector<uint8_t>& out, const void* p, size_t n) {
 }
 
 std::string lower_ext(const std::filesystem::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  return e;
+  return to_lower(p.extension().string());
 }
 
 void check(const geometry::Mesh& m) {

@@ -1,3 +1,4 @@
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/io/read.hpp"
 
 #include <algorithm>
@@ -16,9 +17,7 @@ namespace bpc::io {
 namespace {
 
 std::string lower_extension(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  return ext;
+  return to_lower(path.extension().string());
 }
 
 }  // namespace

@@ -1,4 +1,5 @@
 // Category part tables, prompt -> part, ChangeIt3D referred parts.
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/segment/parts.hpp"
 
 #include <algorithm>
@@ -12,11 +13,6 @@
 namespace bpc::segment {
 
 namespace {
-
-std::string lower(std::string s) {
-  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
 
 std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
   std::string out;
@@ -182,7 +178,7 @@ std::string segmentable_categories_list() {
 }
 
 const Category& find_category(const std::string& name) {
-  std::string n = lower(name);
+  std::string n = to_lower(name);
   for (auto& c : kCategories)
     if (c.name == n) return c;
   std::vector<std::string> names;
@@ -304,7 +300,7 @@ PartChoice resolve_part(const std::string& category, const std::string& prompt,
                         const std::string& explicit_part) {
   if (explicit_part.empty()) return extract_part(category, prompt);
   const Category& c = segmentable_category(category);
-  std::string want = lower(explicit_part);
+  std::string want = to_lower(explicit_part);
   std::string p = c.label_of(want) >= 0 ? want : part_for_word(c, want);
   if (p.empty() || prompt_words(want).size() != 1)
     throw InputError("--part '" + explicit_part + "'",
@@ -366,10 +362,9 @@ std::string category_named_by_path(const std::filesystem::path& p, const std::ve
   std::string found;
   bool ambiguous = false;
   auto match = [&](std::string w) {
-    for (auto& ch : w) ch = char(std::tolower((unsigned char)ch));
+    w = to_lower(std::move(w));
     for (auto& name : names) {
-      std::string n = name;
-      for (auto& ch : n) ch = char(std::tolower((unsigned char)ch));
+      const std::string n = to_lower(name);
       if (w == n || w == n + "s") {
         if (found.empty()) found = name;
         else if (found != name) ambiguous = true;

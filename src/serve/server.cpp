@@ -1,3 +1,4 @@
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/serve/server.hpp"
 
 #include <httplib.h>
@@ -29,10 +30,6 @@ namespace {
 
 const char* kExtensions[] = {".ply", ".pcd", ".obj", ".npz", ".npy", ".xyz", ".txt", ".pts"};
 
-std::string lower(std::string s) {
-  for (auto& c : s) c = char(std::tolower((unsigned char)c));
-  return s;
-}
 
 bool known_extension(const std::string& ext) {
   for (const char* e : kExtensions)
@@ -210,7 +207,7 @@ struct Server::Impl {
       if (req.has_file("file") && !req.get_file_value("file").filename.empty()) {
         const auto& f = req.get_file_value("file");
         name = safe_name(f.filename);
-        const std::string ext = lower(fs::path(name).extension().string());
+        const std::string ext = to_lower(fs::path(name).extension().string());
         if (!known_extension(ext))
           return fail(res, 400, f.filename + ": expected a shape file (.ply .pcd .obj .npz .npy .xyz .txt .pts)");
         if (f.content.size() > opt.max_upload_bytes)
@@ -384,7 +381,7 @@ struct Server::Impl {
     if (!opt.shapes_dir.empty() && fs::is_directory(opt.shapes_dir)) {
       std::vector<std::string> names;
       for (const auto& e : fs::directory_iterator(opt.shapes_dir))
-        if (e.is_regular_file() && known_extension(lower(e.path().extension().string())) &&
+        if (e.is_regular_file() && known_extension(to_lower(e.path().extension().string())) &&
             safe_name(e.path().filename().string()) == e.path().filename().string())
           names.push_back(e.path().filename().string());
       std::sort(names.begin(), names.end());

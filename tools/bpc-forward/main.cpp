@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/diffusion/sampler.hpp"
 #include "blendedpc/edit/eps_models.hpp"
@@ -50,9 +51,6 @@ using bpc::weights::SafeTensorsFile;
 using bpc::weights::SafeTensorsWriter;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 std::vector<float> floats(const SafeTensorsFile& f, const std::string& name, bpc::weights::Shape* shape) {
   auto v = f.floats(name);

@@ -9,14 +9,17 @@
 
 namespace bpc {
 
+// splitmix64's increment (the golden ratio in 64 bits) and its output mixer.
+inline constexpr uint64_t kSplitMix64Gamma = 0x9E3779B97F4A7C15ull;
+inline uint64_t splitmix64_mix(uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
 struct SplitMix64 {
   uint64_t state = 0;
-  uint64_t next() {
-    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
+  uint64_t next() { return splitmix64_mix(state += kSplitMix64Gamma); }
   // Uniform in [lo, hi) with 24 random bits.
   float uniform(float lo, float hi) { return lo + (hi - lo) * float(double(next() >> 40) * (1.0 / 16777216.0)); }
 };
@@ -26,6 +29,12 @@ inline uint64_t fnv1a(std::string_view s) {
   uint64_t h = 1469598103934665603ull;
   for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
   return h;
+}
+
+// A seed for the stream named `key` under `seed`: the key's FNV-1a (made odd) times
+// the splitmix64 increment added to the seed, through splitmix64's mixer.
+inline uint64_t keyed_seed(uint64_t seed, std::string_view key) {
+  return splitmix64_mix(seed + kSplitMix64Gamma * (fnv1a(key) | 1));
 }
 
 // The values of one named tensor: uniform with the given mean and standard
