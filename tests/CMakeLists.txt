@@ -14,8 +14,9 @@ target_compile_definitions(bpc_testing PRIVATE
 foreach(m core weights geometry io nn text model diffusion render segment edit metrics eval)
   bpc_tests(${m})
 endforeach()
-# tests/segment reads ShapeTalk CSVs and clouds (io) beside the module under test.
+# Tests that read clouds, CSVs or fixtures through io beside the module under test.
 target_link_libraries(test_segment PRIVATE bpc_io)
+target_link_libraries(test_geometry_oracle PRIVATE bpc_io)
 
 # tests/io/compressed_real_test.cpp: LZF streams from liblzf itself (test only;
 # the test skips without it).

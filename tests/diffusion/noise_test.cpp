@@ -1,5 +1,5 @@
 // Noise sources: the seeded generator's determinism and moments, skip parity,
-// recording + file round trip, and the replay rules.
+// recording + file round trip, the replay rules, the per-stage streams.
 #include "blendedpc/diffusion/noise.hpp"
 
 #include <gtest/gtest.h>
@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/random.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
@@ -194,4 +195,28 @@ TEST(NoiseRecord, LoadWithoutADrawListNamesTheFile) {
     const std::string msg = bpc::testing::error_message([&] { NoiseRecord::load(tmp / "bare.safetensors"); });
     EXPECT_NE(msg.find("bare.safetensors"), std::string::npos) << msg;
   }
+}
+
+TEST(StageSeededNoise, EachRunAndStageHasItsOwnStreamWhateverTheOrder) {
+  StageSeededNoise a(7), b(7);
+  std::vector<float> x(8), y(8), z(8), w(8);
+  a.randn(x.data(), 8, NoiseRole::x_T("copy", "base"));
+  a.randn(y.data(), 8, NoiseRole::x_T("edit", "upsampler"));
+  b.randn(w.data(), 8, NoiseRole::x_T("edit", "upsampler"));  // other order
+  b.randn(z.data(), 8, NoiseRole::x_T("copy", "base"));
+  EXPECT_EQ(x, z);
+  EXPECT_EQ(y, w);
+  EXPECT_NE(x, y);
+  StageSeededNoise c(8);
+  c.randn(z.data(), 8, NoiseRole::x_T("copy", "base"));
+  EXPECT_NE(x, z);
+}
+
+TEST(StageSeededNoise, AStreamIsSeededNoiseFromTheKeyedSeedOfRunSlashStage) {
+  StageSeededNoise stages(7);
+  SeededNoise direct(bpc::keyed_seed(7, "copy/base"));
+  std::vector<float> a(16), b(16);
+  stages.randn(a.data(), 16, NoiseRole::eps("copy", "base", 3));
+  direct.randn(b.data(), 16, NoiseRole::eps("copy", "base", 3));
+  EXPECT_EQ(a, b);
 }

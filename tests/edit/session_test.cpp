@@ -1,15 +1,13 @@
 // The edit module's small pieces: prompt slugs, the category a path names, the
-// official post-process's nearest-input snap, per-point value files, the
-// per-stage noise streams.
+// official post-process's nearest-input snap, the copy-pass cache key.
 #include <gtest/gtest.h>
 
 #include <fstream>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/edit/postprocess.hpp"
 #include "blendedpc/edit/session.hpp"
-#include "blendedpc/io/point_values.hpp"
+#include "blendedpc/synth/random_weights.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
@@ -58,36 +56,41 @@ TEST(Postprocess, KeptPointsSnapToTheirNearestInputPointAndEditedOnesStay) {
   EXPECT_EQ(q.row(0), input.row(0));
 }
 
-TEST(PointValues, TextAndNpyGiveIntegersAndBadValuesNameTheLine) {
-  bpc::testing::ScratchDir dir("values");
-  std::ofstream(dir / "ok.txt") << "0 1\n2\n";
-  EXPECT_EQ(io::read_point_ints(dir / "ok.txt", "label"), (std::vector<int64_t>{0, 1, 2}));
-  std::ofstream(dir / "frac.txt") << "0\n1.5\n";
-  std::ofstream(dir / "huge.txt") << "0\n1e300\n";
-  std::ofstream(dir / "word.txt") << "0\nleg\n";
-  std::ofstream(dir / "empty.txt") << "\n";
-  for (const char* f : {"frac.txt", "huge.txt", "word.txt"}) {
-    try {
-      io::read_point_ints(dir / f, "label");
-      ADD_FAILURE() << f;
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("line 2"), std::string::npos) << e.what();
-    }
-  }
-  EXPECT_THROW(io::read_point_ints(dir / "empty.txt", "label"), InputError);
-}
+// The copy pass depends only on (model file, prepared points, copy prompt, guidance,
+// steps, noise, precision): the key changes with each of those and with nothing else.
+TEST(CopyPassKey, ChangesWithWhatTheCopyPassReadsAndNothingElse) {
+  bpc::testing::ScratchDir dir("copy-key");
+  synth::tiny_inpaint_e_weights(synth::inpaint_e_config(16, 1, 2, 64), 3).write(dir / "inpaint-e-chair.safetensors");
+  edit::EditSession s({.models_dir = dir.path()});
+  edit::InputShape in;
+  in.frame = edit::InputFrame::z_up;
+  in.cloud.coords = io::Coords::Random(300, 3);
+  const edit::PreparedShape shape = s.prepare(in, 0, "chair");
+  edit::EditRequest req;
+  req.prompt = "shorter legs";
+  const std::string key = s.copy_key(shape, req);
+  EXPECT_EQ(key.size(), 64u);  // a sha256 in hex
 
-TEST(StageSeededNoise, EachRunAndStageHasItsOwnStreamWhateverTheOrder) {
-  diffusion::StageSeededNoise a(7), b(7);
-  std::vector<float> x(8), y(8), z(8), w(8);
-  a.randn(x.data(), 8, diffusion::NoiseRole::x_T("copy", "base"));
-  a.randn(y.data(), 8, diffusion::NoiseRole::x_T("edit", "upsampler"));
-  b.randn(w.data(), 8, diffusion::NoiseRole::x_T("edit", "upsampler"));  // other order
-  b.randn(z.data(), 8, diffusion::NoiseRole::x_T("copy", "base"));
-  EXPECT_EQ(x, z);
-  EXPECT_EQ(y, w);
-  EXPECT_NE(x, y);
-  diffusion::StageSeededNoise c(8);
-  c.randn(z.data(), 8, diffusion::NoiseRole::x_T("copy", "base"));
-  EXPECT_NE(x, z);
+  edit::EditRequest same = req;  // what only the edit pass reads
+  same.prompt = "a taller back";
+  same.parts = {"back"};
+  same.edit.t_r = req.edit.t_r + 5;
+  same.postprocess = true;
+  EXPECT_EQ(s.copy_key(shape, same), key);
+
+  auto changed = [&](auto&& tweak) {
+    edit::EditRequest r = req;
+    tweak(r);
+    return s.copy_key(shape, r) != key;
+  };
+  EXPECT_TRUE(changed([](edit::EditRequest& r) { r.copy_prompt = "COPY COPY"; }));
+  EXPECT_TRUE(changed([](edit::EditRequest& r) { r.edit.guidance_scale = 2.5; }));
+  EXPECT_TRUE(changed([](edit::EditRequest& r) { r.edit.steps = 32; }));
+  EXPECT_TRUE(changed([](edit::EditRequest& r) { r.seed = 1; }));
+  // Other points (another FPS start) and another model file.
+  EXPECT_NE(s.copy_key(s.prepare(in, 1, "chair"), req), key);
+  bpc::testing::ScratchDir dir2("copy-key-2");
+  synth::tiny_inpaint_e_weights(synth::inpaint_e_config(16, 1, 2, 64), 4).write(dir2 / "inpaint-e-chair.safetensors");
+  edit::EditSession s2({.models_dir = dir2.path()});
+  EXPECT_NE(s2.copy_key(s2.prepare(in, 0, "chair"), req), key);
 }

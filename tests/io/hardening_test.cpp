@@ -6,6 +6,7 @@
 #include <zlib.h>
 
 #include <chrono>
+#include <fstream>
 #include <cmath>
 #include <cstring>
 
@@ -257,4 +258,23 @@ TEST(Hardening, JsonDepthIsLimitedOutsideStrings) {
   const std::string syntax = error_message([&] { bpc::parse_json("{\"a\": ", "f.json", "config"); });
   EXPECT_TRUE(contains(syntax, "f.json") && contains(syntax, "not valid JSON") && !contains(syntax, "json.exception"))
       << syntax;
+}
+
+TEST(PointValues, TextAndNpyGiveIntegersAndBadValuesNameTheLine) {
+  bpc::testing::ScratchDir dir("values");
+  std::ofstream(dir / "ok.txt") << "0 1\n2\n";
+  EXPECT_EQ(io::read_point_ints(dir / "ok.txt", "label"), (std::vector<int64_t>{0, 1, 2}));
+  std::ofstream(dir / "frac.txt") << "0\n1.5\n";
+  std::ofstream(dir / "huge.txt") << "0\n1e300\n";
+  std::ofstream(dir / "word.txt") << "0\nleg\n";
+  std::ofstream(dir / "empty.txt") << "\n";
+  for (const char* f : {"frac.txt", "huge.txt", "word.txt"}) {
+    try {
+      io::read_point_ints(dir / f, "label");
+      ADD_FAILURE() << f;
+    } catch (const bpc::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("line 2"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(io::read_point_ints(dir / "empty.txt", "label"), bpc::InputError);
 }
