@@ -16,37 +16,17 @@ using weights::SafeTensorsFile;
 using weights::Shape;
 
 
-// Loads a conv1d ([out,in,1]) or linear ([out,in]) layer and, when bn is
-// non-empty, folds eval BatchNorm `bn` into it:
-//   s = gamma / sqrt(var + eps);  W' = s * W;  b' = (b - mean) * s + beta.
-Dense load_dense(const SafeTensorsFile& f, const std::string& name, int out, int in, bool conv,
+// A conv1d ([out,in,1]) or linear ([out,in]) layer with, when bn is non-empty, its
+// eval BatchNorm folded in (as the ONNX exporter folds it).
+nn::ConvBn load_dense(const SafeTensorsFile& f, const std::string& name, int out, int in, bool conv,
                  const std::string& bn) {
-  Shape wshape = conv ? Shape{out, in, 1} : Shape{out, in};
-  auto w = f.floats(name + ".weight", wshape);
-  auto b = f.floats(name + ".bias", {out});
-  Dense d;
-  d.weight = Eigen::Map<const RowMatrix>(w.data, out, in);
-  d.bias = Eigen::Map<const Eigen::VectorXf>(b.data, out);
-  if (!bn.empty()) {
-    const auto stats = nn::load_batchnorm(f, bn, out);
-    for (int o = 0; o < out; ++o) {
-      const double s = stats.scale[o];
-      d.weight.row(o) *= static_cast<float>(s);
-      d.bias[o] = static_cast<float>((double(d.bias[o]) - stats.mean[o]) * s + stats.beta[o]);
-    }
-  }
-  return d;
+  return nn::load_conv_bn(f, name, out, in, conv, bn, bn.empty() ? nn::BnMode::none : nn::BnMode::fold);
 }
 
 // y = relu?(x W^T + b), x (N, in) -> (N, out)
-void apply(const Dense& d, const RowMatrix& x, RowMatrix& y, bool relu) {
-  y.resize(x.rows(), d.out());
-  y.noalias() = x * d.weight.transpose();
-  y.rowwise() += d.bias.transpose();
-  if (relu) y = y.cwiseMax(0.0f);
-}
+void apply(const nn::ConvBn& d, const RowMatrix& x, RowMatrix& y, bool relu) { nn::conv_bn_forward(d, x, y, relu); }
 
-Eigen::VectorXf apply_vec(const Dense& d, const Eigen::VectorXf& x, bool relu) {
+Eigen::VectorXf apply_vec(const nn::ConvBn& d, const Eigen::VectorXf& x, bool relu) {
   Eigen::VectorXf y = d.weight * x + d.bias;
   if (relu) y = y.cwiseMax(0.0f);
   return y;
@@ -101,7 +81,7 @@ PointNetSeg PointNetSeg::from_file(const SafeTensorsFile& f, const PointNetLoadO
   w->feat_conv1 = load_dense(f, "feat.conv1", 64, 3, true, "feat.bn1");
   w->feat_conv2 = load_dense(f, "feat.conv2", 128, 64, true, "feat.bn2");
   w->feat_conv3 = load_dense(f, "feat.conv3", 1024, 128, true, "feat.bn3");
-  Dense conv1 = load_dense(f, "conv1", 512, 1088, true, "bn1");
+  nn::ConvBn conv1 = load_dense(f, "conv1", 512, 1088, true, "bn1");
   // The head's input is concat[global (1024, repeated), pointfeat (64)]: the
   // global half is the same for every point, so it is applied once.
   w->conv1_global = conv1.weight.leftCols(1024);

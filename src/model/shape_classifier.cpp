@@ -37,13 +37,6 @@ RowMatrixF load_matrix(const SafeTensorsFile& f, const std::string& name, const 
   return Eigen::Map<const RowMatrixF>(t.data, rows, cols);
 }
 
-// y (N, out) = x (N, in) W^T
-void linear_rows(const RowMatrixF& x, const RowMatrixF& w, RowMatrixF& y) {
-  y.resize(x.rows(), w.rows());
-  nn::gemm(false, true, static_cast<int>(x.rows()), static_cast<int>(w.rows()), static_cast<int>(w.cols()), 1.0f,
-           x.data(), static_cast<int>(x.cols()), w.data(), static_cast<int>(w.cols()), 0.0f, y.data(),
-           static_cast<int>(y.cols()));
-}
 
 }  // namespace
 
@@ -117,10 +110,7 @@ ShapeClassifier ShapeClassifier::from_file(const SafeTensorsFile& f, const Shape
     const int in = kClassifierConvDims[l], out = kClassifierConvDims[l + 1];
     const std::string conv = "encoder.pre_pooling_feature." + std::to_string(kClassifierConvIndex[l]);
     const std::string bn = "encoder.pre_pooling_feature." + std::to_string(kClassifierConvIndex[l] + 1);
-    w->conv_weight[l] = load_matrix(f, conv + ".weight", {out, in, 1}, out, in);
-    auto b = f.floats(conv + ".bias", {out});
-    w->conv_bias[l] = Eigen::Map<const Eigen::VectorXf>(b.data, out);
-    w->conv_bn[l] = load_bn(f, bn, out);
+    w->conv[l] = nn::load_conv_bn(f, conv, out, in, true, bn, nn::BnMode::affine);
   }
   w->fc1 = load_matrix(f, "decoder.0.weight", {kClassifierFc1, 1024}, kClassifierFc1, 1024);
   w->bn1 = load_bn(f, "decoder.1", kClassifierFc1);
@@ -142,13 +132,7 @@ ShapeClassifierOutput ShapeClassifier::forward(const geometry::Coords& points) c
   if (points.rows() < 1) throw InputError("shape classifier input", "no points (need at least 1)");
   RowMatrixF x = points, y;
   for (int l = 0; l < 5; ++l) {
-    linear_rows(x, w.conv_weight[l], y);
-    const auto& bn = w.conv_bn[l];
-    const Eigen::VectorXf& bias = w.conv_bias[l];
-    for (Eigen::Index i = 0; i < y.rows(); ++i) {
-      float* r = y.row(i).data();
-      for (Eigen::Index c = 0; c < y.cols(); ++c) r[c] = std::max((r[c] + bias[c]) * bn.scale[c] + bn.shift[c], 0.0f);
-    }
+    nn::conv_bn_forward(w.conv[l], x, y, true);
     std::swap(x, y);
   }
   ShapeClassifierOutput out;

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "blendedpc/geometry/coords.hpp"
+#include "blendedpc/nn/batchnorm.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
 namespace bpc::model {
@@ -28,25 +29,17 @@ struct PointNetSegConfig {
   std::vector<std::string> parts;   // part names in label order ("" list when not given)
 };
 
-// A 1x1 conv or linear layer with the following eval BatchNorm folded in:
-// y = x W^T + b, W (out, in).
-struct Dense {
-  RowMatrix weight;           // (out, in)
-  Eigen::VectorXf bias;       // (out)
-  int out() const { return static_cast<int>(weight.rows()); }
-  int in() const { return static_cast<int>(weight.cols()); }
-};
-
+// The 1x1 conv and linear layers, each with its eval BatchNorm folded in (nn::BnMode::fold).
 struct PointNetSegWeights {
   // feat.stn (STN3d)
-  Dense stn_conv1, stn_conv2, stn_conv3;  // 3->64->128->1024, + bn1..bn3
-  Dense stn_fc1, stn_fc2, stn_fc3;        // 1024->512->256->9, + bn4, bn5 (fc3 plain)
+  nn::ConvBn stn_conv1, stn_conv2, stn_conv3;  // 3->64->128->1024, + bn1..bn3
+  nn::ConvBn stn_fc1, stn_fc2, stn_fc3;        // 1024->512->256->9, + bn4, bn5 (fc3 plain)
   // feat (PointNetfeat, global_feat=False)
-  Dense feat_conv1, feat_conv2, feat_conv3;  // 3->64->128->1024, + bn1..bn3
+  nn::ConvBn feat_conv1, feat_conv2, feat_conv3;  // 3->64->128->1024, + bn1..bn3
   // head; conv1 split by input channels: [global 1024 | pointfeat 64]
   RowMatrix conv1_global;                 // (512, 1024)
-  Dense conv1_point;                      // (512, 64) + bias + bn1
-  Dense conv2, conv3, conv4;              // 512->256->128->k (+ bn2, bn3; conv4 plain)
+  nn::ConvBn conv1_point;                      // (512, 64) + bias + bn1
+  nn::ConvBn conv2, conv3, conv4;              // 512->256->128->k (+ bn2, bn3; conv4 plain)
 };
 
 // Options for loading a model file.

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "blendedpc/geometry/coords.hpp"
+#include "blendedpc/nn/batchnorm.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
 namespace bpc::model {
@@ -57,9 +58,7 @@ struct BatchNormEval {
 };
 
 struct ShapeClassifierWeights {
-  RowMatrixF conv_weight[5];       // encoder.pre_pooling_feature.{0,3,6,9,12}.weight (out, in)
-  Eigen::VectorXf conv_bias[5];    // .bias (out)
-  BatchNormEval conv_bn[5];        // .{1,4,7,10,13}
+  nn::ConvBn conv[5];              // encoder.pre_pooling_feature.{0,3,6,9,12} with BN .{1,4,7,10,13} (affine)
   RowMatrixF fc1;                  // decoder.0.weight (512, 1024)
   BatchNormEval bn1;               // decoder.1
   RowMatrixF fc2;                  // decoder.3.weight (256, 512)
