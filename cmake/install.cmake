@@ -13,7 +13,9 @@ function(bpc_install_modules)
   install(TARGETS ${modules} bpc_all EXPORT blendedpcTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
           INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-  install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/blendedpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  # synth (tests and tools of this tree only) is not installed, nor its headers.
+  install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/blendedpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+          PATTERN synth EXCLUDE)
   set(cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/blendedpc)
   install(EXPORT blendedpcTargets NAMESPACE blendedpc:: DESTINATION ${cmake_dir})
   if(TARGET bpc_serve)
