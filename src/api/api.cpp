@@ -16,8 +16,8 @@
 #include "blendedpc/edit/generate.hpp"
 #include "blendedpc/edit/prepare.hpp"
 #include "blendedpc/edit/session.hpp"
-#include "blendedpc/io/fps.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/fps.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/lgd.hpp"
@@ -36,6 +36,7 @@ namespace fs = std::filesystem;
 using Json = nlohmann::ordered_json;
 namespace edit = bpc::edit;
 namespace io = bpc::io;
+namespace geometry = bpc::geometry;
 
 Cancelled::Cancelled(const std::string& stage) : Error(stage, "cancelled") {}
 
@@ -332,11 +333,11 @@ std::vector<int32_t> Session::segment(const Cloud& input, const std::string& cat
   if (frame == Frame::shapetalk) frame = Frame::y_up;  // the same axes; segmentation normalises the scale itself
   io::PointCloud cloud = to_internal(input, "input");
   seg::check_points(cloud.coords, "input");
-  seg::Points pointe = frame == Frame::y_up ? io::shapetalk_to_pointe(cloud.coords) : cloud.coords;
+  seg::Points pointe = frame == Frame::y_up ? geometry::shapetalk_to_pointe(cloud.coords) : cloud.coords;
   seg::Points to_segment = pointe;
   const bool subsampled = pointe.rows() > kSegmentPoints;
   if (subsampled) {
-    auto idx = io::farthest_point_sample(pointe, kSegmentPoints, io::fps_start_index(pointe.rows(), seed));
+    auto idx = geometry::farthest_point_sample(pointe, kSegmentPoints, geometry::fps_start_index(pointe.rows(), seed));
     to_segment.resize(kSegmentPoints, 3);
     for (int i = 0; i < kSegmentPoints; ++i) to_segment.row(i) = pointe.row(idx[size_t(i)]);
   }
@@ -422,7 +423,7 @@ Cloud Session::generate(const GenerateRequest& req, const RunOptions& run) {
                                                    text, noise, so, m_->progress_for(run, epoch));
   // Point-E frame (Z up) -> ShapeTalk axes (Y up), same scale, as generate's output.ply.
   io::PointCloud pc = edit::output_to_point_cloud(r.samples, int(r.samples.size() / 6), true);
-  pc.coords = io::pointe_to_shapetalk(pc.coords);
+  pc.coords = geometry::pointe_to_shapetalk(pc.coords);
   return to_public(pc);
 }
 

@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/generate.hpp"
 
 #include <unistd.h>
@@ -15,7 +16,7 @@
 #include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/edit/session.hpp"
 #include "blendedpc/geometry/mesh.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/mesh_write.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/model/pointe_base.hpp"
@@ -23,18 +24,12 @@
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/render/png.hpp"
 #include "blendedpc/render/render.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 
 namespace bpc::edit {
 
 namespace fs = std::filesystem;
-
-namespace {
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-}  // namespace
 
 PlainPointEEps::PlainPointEEps(model::InpaintE& model, std::span<const float> text)
     : model_(model), n_(model.config().n_points) {
@@ -84,7 +79,7 @@ TextToCloud sample_text_to_cloud(model::InpaintE& base, model::Upsampler* up, st
     unscale_channels(r.base, n);
     r.base_calls = s.denoiser_calls;
   }
-  r.seconds_base = since(t0);
+  r.seconds_base = seconds_since(t0);
   if (!up) {
     r.samples = r.base;
     return r;
@@ -111,7 +106,7 @@ TextToCloud sample_text_to_cloud(model::InpaintE& base, model::Upsampler* up, st
     std::copy_n(r.base.data() + size_t(c) * n, n, r.samples.data() + size_t(c) * (n + m));
     std::copy_n(s.den.data() + size_t(c) * m, m, r.samples.data() + size_t(c) * (n + m) + n);
   }
-  r.seconds_upsample = since(t0);
+  r.seconds_upsample = seconds_since(t0);
   return r;
 }
 
@@ -163,11 +158,11 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   check_output_dir(out, false);
   std::vector<float> text;
   {
-    text::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_path));
+    model::ClipTextEncoder clip(weights::SafeTensorsFile::open(clip_path));
     const std::string merges = clip.embedded_merges();
     if (merges.empty()) throw InputError(clip_path.string(), "has no embedded tokenizer merges (tensor 'bpe_merges')");
     text::Tokenizer tok = text::Tokenizer::from_merges_text(merges, -1, clip_path.string());
-    text = text::l2_normalized(clip.encode(tok.tokenize(o.prompt, clip.config().context)));
+    text = model::l2_normalized(clip.encode(tok.tokenize(o.prompt, clip.config().context)));
   }
   if (int(text.size()) != base.config().clip_dim)
     throw InputError(clip_path.string(), "embeds to " + std::to_string(text.size()) + " values; the base model expects " +
@@ -181,7 +176,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   // Point-E frame (Z up) -> ShapeTalk axes (Y up), same scale: an edit's default input frame.
   auto to_file = [&](const std::vector<float>& chw, int count) {
     io::PointCloud pc = output_to_point_cloud(chw, count, true);
-    pc.coords = io::pointe_to_shapetalk(pc.coords);
+    pc.coords = geometry::pointe_to_shapetalk(pc.coords);
     return pc;
   };
   const fs::path stage = staging_folder(out);
@@ -221,13 +216,13 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
       io::Coords v(int(m.vertex_count()), 3);
       for (int i = 0; i < v.rows(); ++i)
         for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
-      v = io::pointe_to_shapetalk(v);
+      v = geometry::pointe_to_shapetalk(v);
       for (int i = 0; i < v.rows(); ++i)
         for (int c = 0; c < 3; ++c) m.verts[size_t(i) * 3 + c] = v(i, c);
       for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
       io::write_mesh_ply(stage / "mesh.ply", m);
       files.push_back("mesh.ply");
-      mesh_s = since(t0);
+      mesh_s = seconds_since(t0);
     }
     nlohmann::ordered_json meta;
     meta["tool"] = "blendedpc generate";
@@ -250,7 +245,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
     meta["models"] = models;
     meta["denoiser_calls"] = {{"base", r.base_calls}, {"upsampler", r.upsampler_calls}};
     meta["seconds"] = {{"base", r.seconds_base}, {"upsample", r.seconds_upsample}, {"mesh", mesh_s},
-                       {"total", since(t_start)}};
+                       {"total", seconds_since(t_start)}};
     meta["files"] = files;
     write_text_atomically(stage / "metadata.json", meta.dump(2) + "\n");
     files.push_back("metadata.json");
@@ -264,7 +259,7 @@ GenerateSummary run_generate(const GenerateOptions& o, const ProgressCallback& p
   sum.out_dir = out;
   sum.files = files;
   sum.points = total;
-  sum.seconds_total = since(t_start);
+  sum.seconds_total = seconds_since(t_start);
   return sum;
 }
 

@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/outputs.hpp"
 
 #include <unistd.h>
@@ -10,7 +11,7 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/core/json.hpp"
-#include "blendedpc/io/fps.hpp"
+#include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/mesh_write.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/model/sdf_mesh.hpp"
@@ -75,7 +76,7 @@ geometry::Mesh edit_mesh(EditSession& session, const std::vector<float>& chw, in
   io::PointCloud pc = output_to_point_cloud(chw, total, true);
   std::vector<int> idx(static_cast<size_t>(total), 0);
   for (int i = 0; i < total; ++i) idx[size_t(i)] = i;
-  if (total > n_ctx) idx = io::farthest_point_sample(pc.coords, n_ctx, 0);
+  if (total > n_ctx) idx = geometry::farthest_point_sample(pc.coords, n_ctx, 0);
   std::vector<float> xyz(size_t(3) * n_ctx), rgb(size_t(3) * n_ctx);
   for (int i = 0; i < n_ctx; ++i)
     for (int c = 0; c < 3; ++c) {
@@ -370,7 +371,7 @@ int upsample_edit_folder(EditSession& session, const fs::path& dir, const Upsamp
   int64_t calls = 0;
   const auto t0 = std::chrono::steady_clock::now();
   oc.result.samples = session.upsample(base, req, progress, &calls);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double secs = seconds_since(t0);
   oc.part_indices.clear();
   for (int64_t i : f->ints("part_indices")) oc.part_indices.push_back(int(i));
   oc.parts = meta.value("parts", std::vector<std::string>{});

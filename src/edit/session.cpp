@@ -1,3 +1,4 @@
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/edit/session.hpp"
 
 #include <algorithm>
@@ -10,15 +11,15 @@
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/core/json.hpp"
 #include "blendedpc/edit/postprocess.hpp"
-#include "blendedpc/io/fps.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/fps.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/point_values.hpp"
 #include "blendedpc/io/read.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/nn/ops.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -28,15 +29,6 @@ namespace fs = std::filesystem;
 using Json = nlohmann::ordered_json;
 
 namespace {
-
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  return s;
-}
 
 fs::path require_model(const fs::path& dir, const std::string& name, const std::string& or_else = "") {
   fs::path p = dir / name;
@@ -48,7 +40,7 @@ fs::path require_model(const fs::path& dir, const std::string& name, const std::
 }
 
 // Shape classifiers a models folder may hold, in the order they are tried.
-const char* const kClassifierFiles[] = {metrics::kShapeClassifierFile, "pointnet-cls-furniture.safetensors"};
+const char* const kClassifierFiles[] = {model::kShapeClassifierFile, "pointnet-cls-furniture.safetensors"};
 
 }  // namespace
 
@@ -118,7 +110,7 @@ InputShape read_input_shape(const fs::path& path, const InputReadOptions& opt) {
       else if (kind == "z_up") in.frame = InputFrame::z_up;
       else throw InputError(where, "frame_kind '" + kind + "' is not shapetalk, y_up or z_up");
       if (in.frame != InputFrame::shapetalk_npz) {
-        io::Normalization n;
+        geometry::Normalization n;
         auto c = meta.at("normalization").at("center");
         for (int k = 0; k < 3; ++k) n.center[k] = c.at(size_t(k)).get<float>();
         n.scale = meta.at("normalization").at("scale").get<float>();
@@ -155,11 +147,11 @@ struct EditSession::Impl {
   std::map<std::string, std::unique_ptr<model::InpaintE>> inpaint;  // by category
   std::unique_ptr<model::Upsampler> upsampler;
   bool upsampler_looked = false;
-  std::unique_ptr<text::ClipTextEncoder> clip;
+  std::unique_ptr<model::ClipTextEncoder> clip;
   std::unique_ptr<text::Tokenizer> tokenizer;
   fs::path clip_path;
-  std::map<std::string, std::unique_ptr<segment::PointNetSeg>> segmenters;
-  std::unique_ptr<metrics::ShapeClassifier> classifier;
+  std::map<std::string, std::unique_ptr<model::PointNetSeg>> segmenters;
+  std::unique_ptr<model::ShapeClassifier> classifier;
   fs::path classifier_path;
   bool classifier_looked = false;
   std::unique_ptr<model::SdfModel> sdf;
@@ -200,7 +192,7 @@ struct EditSession::Impl {
   void load_text() {
     if (clip) return;
     clip_path = require_model(opt.models_dir, "clip-vit-l14-text.safetensors");
-    clip = std::make_unique<text::ClipTextEncoder>(weights::SafeTensorsFile::open(clip_path));
+    clip = std::make_unique<model::ClipTextEncoder>(weights::SafeTensorsFile::open(clip_path));
     ++counters.model_loads;
     std::string merges = clip->embedded_merges();
     if (merges.empty())
@@ -211,20 +203,20 @@ struct EditSession::Impl {
                                                " rows but the embedded merges give a vocabulary of " +
                                                std::to_string(tokenizer->vocab_size()));
   }
-  segment::PointNetSeg& segmenter(const std::string& category) {
+  model::PointNetSeg& segmenter(const std::string& category) {
     auto it = segmenters.find(category);
     if (it != segmenters.end()) return *it->second;
-    auto m = std::make_unique<segment::PointNetSeg>(segment::load_segmenter(opt.models_dir, category));
+    auto m = std::make_unique<model::PointNetSeg>(segment::load_segmenter(opt.models_dir, category));
     ++counters.model_loads;
     return *segmenters.emplace(category, std::move(m)).first->second;
   }
-  metrics::ShapeClassifier* shape_classifier() {
+  model::ShapeClassifier* shape_classifier() {
     if (!classifier_looked) {
       classifier_looked = true;
       for (const char* name : kClassifierFiles) {
         fs::path p = opt.models_dir / name;
         if (fs::exists(p)) {
-          classifier = std::make_unique<metrics::ShapeClassifier>(metrics::ShapeClassifier::load(p));
+          classifier = std::make_unique<model::ShapeClassifier>(model::ShapeClassifier::load(p));
           classifier_path = p;
           ++counters.model_loads;
           break;
@@ -271,11 +263,11 @@ PreparedShape EditSession::prepare(const InputShape& in, uint64_t seed, const st
   } else if (std::string c = category_from_path(in.path); !c.empty()) {
     s.category = c;
     s.category_rule = "the path '" + in.path.string() + "'";
-  } else if (metrics::ShapeClassifier* clf = m_->shape_classifier()) {
+  } else if (model::ShapeClassifier* clf = m_->shape_classifier()) {
     // The classifier sees a ShapeTalk-frame cloud (it normalises it itself), FPS'd to 2048 points.
-    io::Coords st = in.frame == InputFrame::z_up ? io::pointe_to_shapetalk(in.cloud.coords) : in.cloud.coords;
+    io::Coords st = in.frame == InputFrame::z_up ? geometry::pointe_to_shapetalk(in.cloud.coords) : in.cloud.coords;
     const int k = int(std::min<int64_t>(st.rows(), 2048));
-    auto idx = io::farthest_point_sample(st, k, io::fps_start_index(st.rows(), seed));
+    auto idx = geometry::farthest_point_sample(st, k, geometry::fps_start_index(st.rows(), seed));
     io::Coords sub(k, 3);
     for (int i = 0; i < k; ++i) sub.row(i) = st.row(idx[size_t(i)]);
     auto out = clf->classify(sub);
@@ -303,8 +295,8 @@ PreparedShape EditSession::prepare(const InputShape& in, uint64_t seed, const st
   segment::segmentable_category(s.category);
   // Frame and points
   const int n = m_->inpaint_e(s.category).config().n_points;
-  s.prep = prepare_input(in.cloud, in.frame, n, io::fps_start_index(in.cloud.size(), seed),
-                         io::fps_start_index(std::min<int64_t>(in.cloud.size(), kFirstFpsPoints), seed + 1),
+  s.prep = prepare_input(in.cloud, in.frame, n, geometry::fps_start_index(in.cloud.size(), seed),
+                         geometry::fps_start_index(std::min<int64_t>(in.cloud.size(), kFirstFpsPoints), seed + 1),
                          in.fixed_normalization ? &*in.fixed_normalization : nullptr);
   s.points_hash = sha256_bytes(s.prep.full_guidance.data(), s.prep.full_guidance.size() * sizeof(float));
   return s;
@@ -401,7 +393,7 @@ const std::vector<float>& EditSession::encode_prompt(const std::string& text) {
   auto it = m_->prompts.find(text);
   if (it != m_->prompts.end()) return it->second;
   m_->load_text();
-  auto v = text::l2_normalized(m_->clip->encode(m_->tokenizer->tokenize(text, m_->clip->config().context)));
+  auto v = model::l2_normalized(m_->clip->encode(m_->tokenizer->tokenize(text, m_->clip->config().context)));
   return m_->prompts.emplace(text, std::move(v)).first->second;
 }
 
@@ -515,7 +507,7 @@ EditOutcome EditSession::run(const PreparedShape& shape, const EditRequest& req,
   out.result.copy_reused = copy_reused;
   if (req.postprocess) postprocess(shape, out);
   if (req.record_noise) out.noise_record = std::move(record);
-  out.seconds_total = since(t0);
+  out.seconds_total = seconds_since(t0);
   return out;
 }
 

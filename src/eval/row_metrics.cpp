@@ -6,12 +6,12 @@
 #include <optional>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
 #include "blendedpc/metrics/lgd.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
 
@@ -127,9 +127,9 @@ const segment::Category* segmentable(const std::string& name) {
 }  // namespace
 
 struct RowMetrics::Models {
-  std::map<std::string, Lazy<segment::PointNetSeg>> segmenters;            // per category
-  std::map<std::string, Lazy<segment::PointNetSeg>> changeit3d_predictors;  // per class
-  Lazy<metrics::ShapeClassifier> classifier;
+  std::map<std::string, Lazy<model::PointNetSeg>> segmenters;            // per category
+  std::map<std::string, Lazy<model::PointNetSeg>> changeit3d_predictors;  // per class
+  Lazy<model::ShapeClassifier> classifier;
   Lazy<std::shared_ptr<metrics::ClipScorer>> clip;
 };
 
@@ -197,8 +197,8 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
         part_labels.clear();
       } else {
         t0 = std::chrono::steady_clock::now();
-        labels_s = segment::segment_pointcloud(*s.value, cat->name, io::shapetalk_to_pointe(src)).labels;
-        labels_e = segment::segment_pointcloud(*s.value, cat->name, io::shapetalk_to_pointe(out)).labels;
+        labels_s = segment::segment_pointcloud(*s.value, cat->name, geometry::shapetalk_to_pointe(src)).labels;
+        labels_e = segment::segment_pointcloud(*s.value, cat->name, geometry::shapetalk_to_pointe(out)).labels;
         r.seconds["lgd"] = since(t0);
         r.lgd_labels = segment::segmenter_path(dir_, cat->name).filename().string();
       }
@@ -233,7 +233,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
         if (!fs::exists(f))
           throw InputError(f.string(), "not present (scripts/convert.py changeit3d-partseg best_seg_model_" + category +
                                            ".pth)");
-        slot.value.emplace(segment::PointNetSeg::load(f));
+        slot.value.emplace(segment::load_pointnet(f));
         if (slot.value->k() != int(segment::changeit3d_part_names(category).size()))
           throw InputError(f.string(), "has " + std::to_string(slot.value->k()) + " part labels; ChangeIt3D's " +
                                            category + " predictor has " +
@@ -267,9 +267,9 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
   // CD, and the FPD features.
   {
     auto& c = load_once(m_->classifier, [&](auto& slot) {
-      fs::path f = metrics::shape_classifier_path(dir_);
+      fs::path f = model::shape_classifier_path(dir_);
       if (!fs::exists(f)) throw InputError(f.string(), "not present (ShapeTalk's PointNet shape classifier)");
-      slot.value.emplace(metrics::ShapeClassifier::load(f));
+      slot.value.emplace(model::ShapeClassifier::load(f));
     });
     if (!c.value) {
       r.skipped["cd"] = "no shape classifier: " + c.why_not;
@@ -321,9 +321,9 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
       t0 = std::chrono::steady_clock::now();
       const metrics::ClipScorer& clip = **c.value;
       io::PointCloud pe_out, pe_in;
-      pe_out.coords = io::shapetalk_to_pointe(*in.edited);
+      pe_out.coords = geometry::shapetalk_to_pointe(*in.edited);
       // The source at the edited cloud's density, so both renders look alike.
-      pe_in.coords = io::shapetalk_to_pointe(
+      pe_in.coords = geometry::shapetalk_to_pointe(
           metrics::fps_downsample(*in.source, static_cast<int>(in.edited->rows()), in.seed));
       render::Image img_out = clip.render(pe_out), img_in = clip.render(pe_in);
       auto e_out = clip.image_embedding(img_out), e_in = clip.image_embedding(img_in);

@@ -9,10 +9,10 @@
 #include <set>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "blendedpc/segment/segment.hpp"
 
@@ -133,10 +133,10 @@ io::Coords changeit3d_part_predictor_input(const io::Coords& shapetalk_points) {
   swapped.col(0) = shapetalk_points.col(0);
   swapped.col(1) = shapetalk_points.col(2);
   swapped.col(2) = shapetalk_points.col(1);
-  return center_in_unit_sphere(swapped);
+  return model::center_in_unit_sphere(swapped);
 }
 
-std::vector<int> changeit3d_predict_parts(const segment::PointNetSeg& predictor, const io::Coords& shapetalk_points) {
+std::vector<int> changeit3d_predict_parts(const model::PointNetSeg& predictor, const io::Coords& shapetalk_points) {
   return predictor.forward(changeit3d_part_predictor_input(shapetalk_points)).labels;
 }
 
@@ -159,11 +159,11 @@ OutsidePartChamfer chamfer_outside_parts(const io::Coords& a, const std::vector<
   return r;
 }
 
-PaperLgdResult paper_lgd(const segment::PointNetSeg& segmenter, const std::string& category,
+PaperLgdResult paper_lgd(const model::PointNetSeg& segmenter, const std::string& category,
                          const std::vector<int>& part_labels, const io::Coords& source, const io::Coords& edited) {
   PaperLgdResult r;
-  r.labels_source = segment::segment_pointcloud(segmenter, category, io::shapetalk_to_pointe(source)).labels;
-  r.labels_edited = segment::segment_pointcloud(segmenter, category, io::shapetalk_to_pointe(edited)).labels;
+  r.labels_source = segment::segment_pointcloud(segmenter, category, geometry::shapetalk_to_pointe(source)).labels;
+  r.labels_edited = segment::segment_pointcloud(segmenter, category, geometry::shapetalk_to_pointe(edited)).labels;
   r.outside = chamfer_outside_parts(source, r.labels_source, edited, r.labels_edited, part_labels);
   return r;
 }

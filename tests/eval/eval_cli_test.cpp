@@ -24,11 +24,11 @@
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/eval/results.hpp"
 #include "blendedpc/eval/shapetalk.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/clip_vision.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/render/png.hpp"
-#include "blendedpc/segment/pointnet.hpp"
-#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/synth/pointnet.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 #include "testing/testing.hpp"
 
 extern char** environ;
@@ -58,8 +58,8 @@ const fs::path& tiny_models() {
     std::string out;
     int rc = run_command(tiny_tool().string() + " --out " + d.string(), &out);
     if (rc != 0) throw std::runtime_error("make-tiny-weights failed: " + out);
-    bpc::metrics::tiny_pointnet_cls_weights(11).write(d / bpc::metrics::kShapeClassifierFile);
-    bpc::metrics::ClipVisionConfig vc;
+    bpc::synth::tiny_pointnet_cls_weights(11).write(d / bpc::model::kShapeClassifierFile);
+    bpc::model::ClipVisionConfig vc;
     vc.width = 32;
     vc.layers = 1;
     vc.heads = 2;
@@ -67,12 +67,12 @@ const fs::path& tiny_models() {
     vc.grid = 7;
     vc.resolution = 224;
     vc.embed_dim = 16;
-    bpc::metrics::tiny_clip_vision_weights(vc, 12).write(d / "clip-vit-b32-vision.safetensors");
-    std::string merges = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), 128);
-    bpc::text::tiny_clip_text_weights(32, 1, 2, vc.embed_dim, merges, 13).write(d / "clip-vit-b32-text.safetensors");
+    bpc::synth::tiny_clip_vision_weights(vc, 12).write(d / "clip-vit-b32-vision.safetensors");
+    std::string merges = bpc::synth::learn_bpe_merges(bpc::synth::default_prompt_corpus(), 128);
+    bpc::synth::tiny_clip_text_weights(32, 1, 2, vc.embed_dim, merges, 13).write(d / "clip-vit-b32-text.safetensors");
     // ChangeIt3D's part predictors in its label orders (ShapeNetParts.n_parts: chair 4, table 3, lamp 4).
     for (auto [cls, k] : {std::pair<const char*, int>{"chair", 4}, {"table", 3}, {"lamp", 4}})
-      bpc::segment::tiny_pointnet_seg_weights(k, 14, "").write(d / ("changeit3d-partseg-" + std::string(cls) + ".safetensors"));
+      bpc::synth::tiny_pointnet_seg_weights(k, 14, "").write(d / ("changeit3d-partseg-" + std::string(cls) + ".safetensors"));
     return d;
   }();
   return dir;

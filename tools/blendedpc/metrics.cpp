@@ -23,13 +23,13 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/eval/row_metrics.hpp"
-#include "blendedpc/io/frames.hpp"
+#include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/io/point_values.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
 #include "blendedpc/metrics/sampling.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/segment/parts.hpp"
 #include "cli.hpp"
 
@@ -48,7 +48,7 @@ struct MetricsOptions {
 
 io::Coords to_shapetalk(const io::Coords& c, const std::string& frame, const std::string& what) {
   if (frame == "shapetalk") return c;
-  if (frame == "pointe") return io::pointe_to_shapetalk(c);
+  if (frame == "pointe") return geometry::pointe_to_shapetalk(c);
   throw InputError(what, "frame '" + frame + "', expected shapetalk or pointe");
 }
 
@@ -69,7 +69,7 @@ int run_metrics(const MetricsOptions& o) {
   const io::Coords src_full = to_shapetalk(src_file.coords, sframe, "--source-frame");
   const io::Coords edt_full = to_shapetalk(edt_file.coords, eframe, "--edited-frame");
   const std::string category =
-      o.category.empty() ? segment::category_named_by_path(o.source, metrics::shapetalk_classes()) : o.category;
+      o.category.empty() ? segment::category_named_by_path(o.source, model::shapetalk_classes()) : o.category;
   std::vector<uint8_t> mask;
   if (!o.mask.empty()) mask = io::read_point_mask(o.mask);
 

@@ -29,16 +29,19 @@
 #include <vector>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/diffusion/sampler.hpp"
 #include "blendedpc/edit/eps_models.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
+#include "blendedpc/model/clip_vision.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
 #include "blendedpc/model/inpaint_e.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/model/upsampler.hpp"
-#include "blendedpc/segment/pointnet.hpp"
-#include "blendedpc/text/clip_text.hpp"
+#include "blendedpc/io/point_cloud.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/segment/segment.hpp"
+#include "blendedpc/model/clip_text.hpp"
 #include "blendedpc/text/tokenizer.hpp"
 #include "blendedpc/weights/safetensors.hpp"
 
@@ -48,9 +51,6 @@ using bpc::weights::SafeTensorsFile;
 using bpc::weights::SafeTensorsWriter;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 std::vector<float> floats(const SafeTensorsFile& f, const std::string& name, bpc::weights::Shape* shape) {
   auto v = f.floats(name);
@@ -213,10 +213,10 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
     auto f = SafeTensorsFile::open(model_path);
     if (f->kind() != kind)
       throw InputError(model_path, "metadata kind is '" + f->kind() + "', expected '" + kind + "'");
-    std::unique_ptr<text::ClipTextEncoder> enc;
-    std::unique_ptr<metrics::ClipVisionEncoder> vis;
-    if (kind != "clip-vision") enc = std::make_unique<text::ClipTextEncoder>(f);
-    if (kind != "clip-text" && in->has("pixels")) vis = std::make_unique<metrics::ClipVisionEncoder>(f);
+    std::unique_ptr<model::ClipTextEncoder> enc;
+    std::unique_ptr<model::ClipVisionEncoder> vis;
+    if (kind != "clip-vision") enc = std::make_unique<model::ClipTextEncoder>(f);
+    if (kind != "clip-text" && in->has("pixels")) vis = std::make_unique<model::ClipVisionEncoder>(f);
     load_s = seconds_since(t0);
     t0 = Clock::now();
     if (enc) {
@@ -267,7 +267,7 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
       out.add_f32("image_features", {ps[0], c.embed_dim}, feats.data());
     }
   } else if (kind == "pointnet-seg") {
-    auto net = segment::PointNetSeg::load(model_path);
+    auto net = segment::load_pointnet(model_path);
     load_s = seconds_since(t0);
     weights::Shape ps;
     auto p = floats(*in, "points", &ps);
@@ -284,7 +284,7 @@ int run(const std::string& kind, const std::string& model_path, const std::strin
     std::vector<int32_t> labels(r.labels.begin(), r.labels.end());
     out.add("labels", weights::DType::I32, {n}, labels.data());
   } else if (kind == "pointnet-cls") {
-    auto clf = metrics::ShapeClassifier::load(model_path);
+    auto clf = model::ShapeClassifier::load(model_path);
     load_s = seconds_since(t0);
     weights::Shape ps;
     auto p = floats(*in, "points", &ps);

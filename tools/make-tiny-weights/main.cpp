@@ -10,14 +10,15 @@
 #include <sstream>
 
 #include "blendedpc/core/error.hpp"
-#include "blendedpc/metrics/clip_vision.hpp"
-#include "blendedpc/metrics/shape_classifier.hpp"
-#include "blendedpc/model/random_weights.hpp"
+#include "blendedpc/model/clip_vision.hpp"
+#include "blendedpc/model/shape_classifier.hpp"
+#include "blendedpc/synth/random_weights.hpp"
 #include "blendedpc/model/pointe_base.hpp"
 #include "blendedpc/model/sdf.hpp"
 #include "blendedpc/segment/parts.hpp"
-#include "blendedpc/segment/pointnet.hpp"
-#include "blendedpc/text/tiny_clip.hpp"
+#include "blendedpc/model/pointnet.hpp"
+#include "blendedpc/synth/pointnet.hpp"
+#include "blendedpc/synth/tiny_clip.hpp"
 
 namespace fs = std::filesystem;
 
@@ -62,32 +63,32 @@ int main(int argc, char** argv) {
     };
     uint64_t k = 0;
     for (auto& c : cats) {
-      auto cfg = bpc::model::inpaint_e_config(width, layers, heads, points);
-      auto w = bpc::model::tiny_inpaint_e_weights(cfg, seed * 1000 + (++k));
+      auto cfg = bpc::synth::inpaint_e_config(width, layers, heads, points);
+      auto w = bpc::synth::tiny_inpaint_e_weights(cfg, seed * 1000 + (++k));
       write(w, "inpaint-e-" + c + ".safetensors");
       const auto& cat = bpc::segment::find_category(c);
-      write(bpc::segment::tiny_pointnet_seg_weights(cat.num_parts(), seed * 1000 + 100 + k, c, bpc::weights::DType::F16),
+      write(bpc::synth::tiny_pointnet_seg_weights(cat.num_parts(), seed * 1000 + 100 + k, c, bpc::weights::DType::F16),
             "pointnet-seg-" + c + ".safetensors");
     }
-    write(bpc::model::tiny_upsampler_weights(bpc::model::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
+    write(bpc::synth::tiny_upsampler_weights(bpc::synth::upsampler_config(width, layers, heads, up_points, points), seed * 1000 + 500),
           "upsampler.safetensors");
     // Plain Point-E base40M-textvec (generate): the Inpaint-E trunk without control blocks.
-    write(bpc::model::tiny_pointe_base_weights(bpc::model::inpaint_e_config(width, layers, heads, points), seed * 1000 + 540),
+    write(bpc::synth::tiny_pointe_base_weights(bpc::synth::inpaint_e_config(width, layers, heads, points), seed * 1000 + 540),
           "pointe-base40m-textvec.safetensors");
     // Point-E's SDF model (mesh): tiny width and context, the real layer layout.
-    write(bpc::model::tiny_sdf_weights(bpc::model::sdf_config(width, layers, heads, layers, heads, sdf_points),
+    write(bpc::synth::tiny_sdf_weights(bpc::synth::sdf_config(width, layers, heads, layers, heads, sdf_points),
                                        seed * 1000 + 550),
           "sdf.safetensors");
-    std::string m = bpc::text::learn_bpe_merges(bpc::text::default_prompt_corpus(), merges);
-    write(bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 768, m, seed * 1000 + 600),
+    std::string m = bpc::synth::learn_bpe_merges(bpc::synth::default_prompt_corpus(), merges);
+    write(bpc::synth::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 768, m, seed * 1000 + 600),
           "clip-vit-l14-text.safetensors");
     // Evaluation models: the ShapeTalk classifier (fixed architecture, F16) and a
     // tiny CLIP with both towers in one file (CLIP-sim / CLIP-dir).
-    write(bpc::metrics::tiny_pointnet_cls_weights(seed * 1000 + 700, bpc::metrics::shapetalk_classes(), bpc::weights::DType::F16),
+    write(bpc::synth::tiny_pointnet_cls_weights(seed * 1000 + 700, bpc::model::shapetalk_classes(), bpc::weights::DType::F16),
           "pointnet-cls-shapetalk.safetensors");
     {
-      auto w = bpc::text::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 64, m, seed * 1000 + 800);
-      bpc::metrics::ClipVisionConfig vc;
+      auto w = bpc::synth::tiny_clip_text_weights(clip_width, clip_layers, clip_heads, 64, m, seed * 1000 + 800);
+      bpc::model::ClipVisionConfig vc;
       vc.width = clip_width;
       vc.layers = clip_layers;
       vc.heads = clip_heads;
@@ -95,7 +96,7 @@ int main(int argc, char** argv) {
       vc.grid = 7;
       vc.resolution = 224;
       vc.embed_dim = 64;
-      bpc::metrics::add_tiny_clip_vision_tensors(w, vc, seed * 1000 + 900);
+      bpc::synth::add_tiny_clip_vision_tensors(w, vc, seed * 1000 + 900);
       w.set_model("clip", {{"heads", clip_heads}, {"embed_dim", 64}});
       write(w, "clip-vit-b32.safetensors");
     }

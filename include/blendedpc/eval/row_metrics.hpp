@@ -9,7 +9,7 @@
 // its outputs back to the input's frame; changeit3d evaluate_change_it_3d.py:
 // no normalisation before GD). Two protocols bring the clouds to 2048 points:
 //  * BlendedPC's (the paper's columns): farthest-point sampling
-//    (metrics::fps_downsample, start io::fps_start_index(N, seed)); `subsample`
+//    (metrics::fps_downsample, start geometry::fps_start_index(N, seed)); `subsample`
 //    can switch it to ChangeIt3D's rule or to none (blendedpc metrics --subsample);
 //  * ChangeIt3D's (the *_changeit3d columns), as evaluate_change_it_3d.py does:
 //    the source always through pc_loader_from_npz's uniform_subsample

@@ -5,7 +5,7 @@
 //    NumpyRandomState reproduces numpy's legacy RandomState (MT19937, init_genrand
 //    seeding) and the draws choice() makes, so the index sets equal numpy's exactly.
 //  * The paper's FPS to 2048 points before GD / l-GD (Point-E farthest_point_sample,
-//    io/fps.hpp).
+//    geometry/fps.hpp).
 // See also: chamfer.hpp (GD), lgd.hpp.
 #include <cstdint>
 #include <random>
@@ -53,7 +53,7 @@ std::vector<int64_t> uniform_subsample_indices(int64_t n_points, int64_t n_sampl
 io::Coords uniform_subsample(const io::Coords& coords, int64_t n_samples, uint32_t seed = kChangeIt3dSeed);
 
 // The paper's preparation for GD / l-GD: farthest-point-sample to n points
-// (Point-E's FPS, start index from io::fps_start_index(N, seed)); a cloud with
+// (Point-E's FPS, start index from geometry::fps_start_index(N, seed)); a cloud with
 // at most n points is returned unchanged.
 io::Coords fps_downsample(const io::Coords& coords, int n = kMetricPoints, uint64_t seed = 0);
 // The FPS indices themselves (identity 0..N-1 when N <= n).
