@@ -9,8 +9,9 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
-#include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/core/json.hpp"
+#include "blendedpc/core/stopwatch.hpp"
+#include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/eval/row_metrics.hpp"
 #include "blendedpc/io/read.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
@@ -22,10 +23,6 @@ namespace bpc::eval {
 namespace fs = std::filesystem;
 
 namespace {
-
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 std::string absolute_str(const fs::path& p) {
   std::error_code ec;
@@ -211,7 +208,7 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
         shape_uid = row.source_uid;
         shape.emplace(session.prepare(edit::read_input_shape(shape_file, {}), opt.edit.seed, row.source_class));
       }
-      seconds["read"] = since(t0);
+      seconds["read"] = seconds_since(t0);
       stage = "part";
       const std::string sentence = row.utterance_spelled.empty() ? row.prompt : row.utterance_spelled;
       const std::string descriptive = metrics::descriptive_prompt_for_row(row.utterance_llama3, sentence, row.source_class);
@@ -227,7 +224,7 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
       req.edit = opt.edit.edit;
       t0 = std::chrono::steady_clock::now();
       edit::EditOutcome r = session.run(*shape, req);
-      seconds["edit"] = since(t0);
+      seconds["edit"] = seconds_since(t0);
       std::string parts;
       for (auto& x : r.parts) parts += (parts.empty() ? "" : ",") + x;
       j["part"] = parts;
@@ -265,7 +262,7 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
       j["error"] = e.what();
       if (stage == "input") shape.reset();
     }
-    seconds["total"] = since(t_row);
+    seconds["total"] = seconds_since(t_row);
     j["seconds"] = seconds;
     log.append(j);  // durable before the next row starts
 
@@ -275,15 +272,15 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
       ++prog.failed;
       ++sum.failed_now;
     }
-    prog.elapsed = since(t_start);
-    prog.eta = since(t_loop) / double(ran) * double(int64_t(todo.size()) - ran);
+    prog.elapsed = seconds_since(t_start);
+    prog.eta = seconds_since(t_loop) / double(ran) * double(int64_t(todo.size()) - ran);
     prog.row_id = row.row_id;
     prog.status = j["status"].get<std::string>();
     if (progress) progress(prog);
   }
   sum.session = session.counters();
   write_text_atomically(opt.out_dir / "last-run.json",
-                        Json{{"rows_run", ran}, {"failed", sum.failed_now}, {"seconds", since(t_start)},
+                        Json{{"rows_run", ran}, {"failed", sum.failed_now}, {"seconds", seconds_since(t_start)},
                              {"model_loads", sum.session.model_loads}, {"copy_passes_run", sum.session.copy_passes_run},
                              {"copy_passes_reused", sum.session.copy_passes_reused}}
                                 .dump(2) + "\n");
@@ -294,7 +291,7 @@ EvalSummary run_eval(const EvalOptions& opt, const EvalProgressCallback& progres
   sum.ran = ran;
   sum.failed = prog.failed;
   sum.ok = prog.done - prog.failed;
-  sum.seconds = since(t_start);
+  sum.seconds = seconds_since(t_start);
   return sum;
 }
 

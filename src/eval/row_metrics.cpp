@@ -6,6 +6,7 @@
 #include <optional>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/stopwatch.hpp"
 #include "blendedpc/geometry/frames.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/clip_score.hpp"
@@ -69,10 +70,6 @@ ChangeIt3dSubsample changeit3d_subsample(int64_t source_points, int64_t edited_p
 }
 
 namespace {
-
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 // A model loaded at most once: the loaded value, or why it could not be.
 template <typename T>
@@ -150,14 +147,14 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
   const io::Coords src = metrics::gather_rows(*in.source, idx_s), out = metrics::gather_rows(*in.edited, idx_e);
   r.points_source = src.rows();
   r.points_edited = out.rows();
-  r.seconds["fps"] = since(t0);
+  r.seconds["fps"] = seconds_since(t0);
 
   // GD
   t0 = std::chrono::steady_clock::now();
   const double gd = double(metrics::chamfer_distance(src, out));
   r.values["gd"] = gd * 1000.0;
   r.details["gd_chamfer"] = gd;
-  r.seconds["gd"] = since(t0);
+  r.seconds["gd"] = seconds_since(t0);
 
   // The paper's l-GD: labels from the mask, or from BlendedPC's segmenter.
   {
@@ -199,7 +196,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
         t0 = std::chrono::steady_clock::now();
         labels_s = segment::segment_pointcloud(*s.value, cat->name, geometry::shapetalk_to_pointe(src)).labels;
         labels_e = segment::segment_pointcloud(*s.value, cat->name, geometry::shapetalk_to_pointe(out)).labels;
-        r.seconds["lgd"] = since(t0);
+        r.seconds["lgd"] = seconds_since(t0);
         r.lgd_labels = segment::segmenter_path(dir_, cat->name).filename().string();
       }
     }
@@ -220,7 +217,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
     const ChangeIt3dSubsample cs = changeit3d_subsample(in.source->rows(), in.edited->rows(), in.points);
     const io::Coords a = metrics::gather_rows(*in.source, cs.source), b = metrics::gather_rows(*in.edited, cs.edited);
     r.values["gd_changeit3d"] = double(metrics::chamfer_distance(a, b)) * 1000.0;
-    r.seconds["gd_changeit3d"] = since(t0);
+    r.seconds["gd_changeit3d"] = seconds_since(t0);
     if (category.empty()) {
       r.skipped["lgd_changeit3d"] = no_class;
     } else if (segment::changeit3d_part_names(category).empty()) {
@@ -250,7 +247,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
         pair.parts_b = metrics::changeit3d_predict_parts(*p.value, b);
         pair.sentence = in.sentence;
         auto cls = metrics::changeit3d_lgd_class(category, {pair});
-        r.seconds["lgd_changeit3d"] = since(t0);
+        r.seconds["lgd_changeit3d"] = seconds_since(t0);
         const auto& row = cls.rows.at(0);
         r.referred_changeit3d = row.referred;
         if (row.ignored)
@@ -278,7 +275,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
       t0 = std::chrono::steady_clock::now();
       auto os = c.value->classify(src);
       auto oe = c.value->classify(out);
-      r.seconds["cd"] = since(t0);
+      r.seconds["cd"] = seconds_since(t0);
       r.fc2_source.assign(os.feat_fc2.data(), os.feat_fc2.data() + os.feat_fc2.size());
       r.fc2_edited.assign(oe.feat_fc2.data(), oe.feat_fc2.data() + oe.feat_fc2.size());
       r.details["fc2_sqdist"] = (os.feat_fc2 - oe.feat_fc2).squaredNorm();
@@ -331,7 +328,7 @@ RowMetricValues RowMetrics::compute(const RowMetricInputs& in) {
       auto t_gen = clip.text_embedding(metrics::general_prompt(category));
       r.values["clip_sim"] = metrics::clip_sim(e_out, t_desc);
       r.values["clip_dir"] = metrics::clip_dir(e_in, e_out, t_desc, t_gen);
-      r.seconds["clip"] = since(t0);
+      r.seconds["clip"] = seconds_since(t0);
     }
   }
   return r;

@@ -6,6 +6,7 @@
 
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/core/fileutil.hpp"
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/io/csv.hpp"
 #include "blendedpc/segment/parts.hpp"
 
@@ -20,11 +21,6 @@ std::string trim(const std::string& s) {
   while (a < b && std::isspace(static_cast<unsigned char>(s[a]))) ++a;
   while (b > a && std::isspace(static_cast<unsigned char>(s[b - 1]))) --b;
   return s.substr(a, b - a);
-}
-
-std::string lower(std::string s) {
-  for (auto& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-  return s;
 }
 
 std::string cell_or_empty(const io::CsvTable& t, size_t r, const std::string& name) {
@@ -103,12 +99,12 @@ std::vector<ShapeTalkRow> select_rows(const std::vector<fs::path>& files, const 
 CsvPart csv_part(const ShapeTalkRow& row) {
   const segment::Category* cat = nullptr;
   for (auto& c : segment::all_categories())
-    if (c.name == lower(row.source_class)) cat = &c;
+    if (c.name == to_lower(row.source_class)) cat = &c;
   if (!cat) return {};
   const std::pair<const char*, const std::string*> cols[] = {
       {"part_keywords", &row.part_keywords}, {"part_manually", &row.part_manually}, {"part_llama3", &row.part_llama3}};
   for (auto& [name, value] : cols) {
-    std::string v = lower(trim(*value));
+    std::string v = to_lower(trim(*value));
     if (v.empty() || v == "unknown" || v == "nan" || v == "none") continue;
     if (v.find_first_of(" \t") != std::string::npos) continue;  // a sentence, not a part name
     std::string p = segment::part_for_word(*cat, v);

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "blendedpc/core/error.hpp"
+#include "blendedpc/core/strings.hpp"
 #include "blendedpc/metrics/clip_preprocess.hpp"
 
 namespace bpc::metrics {
@@ -341,7 +342,7 @@ std::string part_predicate(const Words& np, const Words& w, size_t i) {
 std::string general_prompt(const std::string& category) {
   std::string c = category;
   std::replace(c.begin(), c.end(), '_', ' ');
-  for (auto& ch : c) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  c = to_lower(c);
   return article(c) + " " + c;
 }
 
@@ -438,8 +439,7 @@ std::string descriptive_prompt_for_row(const std::string& utterance_llama3, cons
   std::string l = utterance_llama3;
   while (!l.empty() && std::isspace(static_cast<unsigned char>(l.back()))) l.pop_back();
   while (!l.empty() && std::isspace(static_cast<unsigned char>(l.front()))) l.erase(l.begin());
-  std::string lower = l;
-  for (auto& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
+  const std::string lower = to_lower(l);
   if (!l.empty() && lower != "nan" && lower != "none") return l;
   return descriptive_prompt(utterance, category);
 }
