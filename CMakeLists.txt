@@ -19,6 +19,15 @@ option(BLENDEDPC_NATIVE "Tune for this CPU (-march=native); the binary may not r
 option(BLENDEDPC_SANITIZE_ADDRESS "Build with AddressSanitizer" OFF)
 option(BLENDEDPC_SANITIZE_UNDEFINED "Build with UndefinedBehaviorSanitizer" OFF)
 option(BLENDEDPC_FUZZ "Build only the libFuzzer harnesses of tests/fuzz (clang; see scripts/fuzz.sh)" OFF)
+# Unity builds: each target's sources compile as a few merged translation units,
+# which halves the compile time of the libraries (4.0 -> 2.2 CPU-minutes for
+# core..render, segment, model with g++ 12 -O3). Files with their own compile
+# options (below) and the vector kernels, whose helpers carry target attributes,
+# compile alone.
+option(BLENDEDPC_UNITY_BUILD "Merge each target's sources into a few translation units" ${PROJECT_IS_TOP_LEVEL})
+if(BLENDEDPC_UNITY_BUILD AND NOT DEFINED CMAKE_UNITY_BUILD)
+  set(CMAKE_UNITY_BUILD ON)
+endif()
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -79,6 +88,8 @@ bpc_module(geometry DEPS bpc_core Eigen3::Eigen)
 # float arithmetic bit for bit; a fused multiply-add changes ambiguity tests
 # on ties (seen on quantised fields), so no contraction there.
 set_source_files_properties(src/geometry/marching_cubes.cpp src/model/sdf_mesh.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+set_source_files_properties(src/nn/gemm_avx2.cpp src/nn/gemm_avx512.cpp src/nn/gemm_bf16.cpp src/nn/attention.cpp
+                            PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 bpc_module(io      DEPS bpc_core bpc_geometry Eigen3::Eigen ZLIB::ZLIB)
 bpc_module(nn      DEPS bpc_core bpc_weights Eigen3::Eigen OpenMP::OpenMP_CXX PkgConfig::OPENBLAS)
 bpc_module(text    DEPS bpc_core ZLIB::ZLIB)

@@ -28,7 +28,9 @@ cmake --build "$build" -j "$jobs"
 # (tests/cli/bad_input_catalogue.cpp; it builds blendedpc and make-tiny-weights in that tree).
 if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
   san="${build}-sanitize"
+  # -O1 -g1: what the sanitizers need for speed and line numbers, at a fraction of -O2 -g's compile time.
   cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
     -DBLENDEDPC_SANITIZE_ADDRESS=ON -DBLENDEDPC_SANITIZE_UNDEFINED=ON >/dev/null
   san_targets=()
   for t in test_weights test_io test_fuzz_replay; do

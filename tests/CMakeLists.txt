@@ -1,5 +1,8 @@
 include(GoogleTest)
 
+# Test files compile one at a time: their local helpers share names across files.
+set(CMAKE_UNITY_BUILD OFF)
+
 # Shared test helpers: fixture/realdata locations, tolerances, temp dirs.
 add_library(bpc_testing STATIC testing/testing.cpp)
 target_include_directories(bpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

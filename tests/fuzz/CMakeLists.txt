@@ -1,3 +1,6 @@
+# Test files compile one at a time: their local helpers share names across files.
+set(CMAKE_UNITY_BUILD OFF)
+
 # Fuzz targets for every parser of untrusted bytes (fuzz_target.hpp).
 #   In the fuzz build (top-level -DBLENDEDPC_FUZZ=ON, clang): one libFuzzer binary per
 #   target, fuzz_<name>, over the parsers' sources compiled with

@@ -1,3 +1,6 @@
+# Test files compile one at a time: their local helpers share names across files.
+set(CMAKE_UNITY_BUILD OFF)
+
 # PCL as an oracle for our PCD/PLY readers and writer, and pcl.hpp's conversions
 # (label pcl). Only this test and examples/pcl_edit compile against PCL.
 add_executable(test_pcl pcl_io_test.cpp)
