@@ -14,6 +14,7 @@
 #include "blendedpc/diffusion/noise.hpp"
 #include "blendedpc/edit/blended.hpp"
 #include "blendedpc/edit/generate.hpp"
+#include "blendedpc/edit/outputs.hpp"
 #include "blendedpc/edit/prepare.hpp"
 #include "blendedpc/edit/session.hpp"
 #include "blendedpc/geometry/fps.hpp"
@@ -130,15 +131,6 @@ edit::EditMode to_mode(Mode m) {
   throw InputError("mode", "expected blend, inpaint-only or repaint");
 }
 
-const char* frame_kind(edit::InputFrame f) {
-  switch (f) {
-    case edit::InputFrame::shapetalk_npz: return "shapetalk";
-    case edit::InputFrame::y_up: return "y_up";
-    case edit::InputFrame::z_up: return "z_up";
-  }
-  return "?";
-}
-
 }  // namespace
 
 Cloud read_cloud(const fs::path& path, int obj_samples, uint64_t seed) {
@@ -234,48 +226,11 @@ struct Session::Impl {
     out.upsample_note = oc.upsample_note;
     out.seconds = oc.seconds_total;
 
-    // What write_edit_outputs records in metadata.json, less the files and dates.
-    const edit::EditOptions& e = q.edit;
+    // What write_edit_outputs records in metadata.json, less the files and the date.
     Json meta;
     meta["tool"] = "blendedpc";
     meta["version"] = version();
-    meta["input"] = shape.path.string();
-    meta["prompt"] = q.prompt;
-    meta["copy_prompt"] = q.copy_prompt;
-    meta["category"] = shape.category;
-    meta["category_rule"] = shape.category_rule;
-    meta["parts"] = oc.parts;
-    meta["part_source"] = oc.part_source;
-    meta["parts_mentioned"] = oc.parts_mentioned;
-    meta["part_how"] = oc.part_how;
-    meta["points"] = n;
-    meta["points_output"] = out.output.size();
-    meta["points_edited"] = int(oc.part_indices.size());
-    meta["t_r"] = e.t_r;
-    meta["transition_step"] = r.transition_step;
-    meta["steps"] = e.steps;
-    meta["upsampled"] = oc.upsampled;
-    if (!oc.upsample_note.empty()) meta["upsample_note"] = oc.upsample_note;
-    meta["upsample_steps"] = oc.upsampled ? e.upsample_steps : 0;
-    meta["guidance_scale"] = e.guidance_scale;
-    meta["precision"] = bpc::nn::precision_name(bpc::nn::precision());
-    meta["mode"] = edit::mode_name(e.mode);
-    if (e.mode == edit::EditMode::repaint) meta["repaint"] = {{"jump", e.repaint_jump}, {"resample", e.repaint_resample}};
-    meta["seed"] = q.seed;
-    meta["postprocess"] = q.postprocess;
-    meta["frame"] = edit::frame_description(prep.frame);
-    meta["frame_kind"] = frame_kind(prep.frame);
-    meta["normalization"] = {{"center", {prep.norm.center.x(), prep.norm.center.y(), prep.norm.center.z()}},
-                             {"scale", prep.norm.scale}};
-    meta["chain"] = shape.chain;
-    meta["points_sha256"] = shape.points_hash;
-    meta["models"] = session.model_files(shape.category, oc.upsampled, !q.mask && !q.labels);
-    if (!oc.copy_key.empty()) meta["copy_pass"] = {{"key", oc.copy_key}, {"reused", r.copy_reused}};
-    meta["denoiser_calls"] = {{"base", r.base_calls}, {"upsampler", r.upsampler_calls}};
-    meta["seconds"] = {{"copy_pass", r.seconds_copy},
-                       {"edit_pass", r.seconds_edit},
-                       {"upsample", r.seconds_upsample},
-                       {"total", oc.seconds_total}};
+    meta.update(edit::edit_metadata(shape, q, oc, session));
     out.metadata_json = meta.dump();
     return out;
   }

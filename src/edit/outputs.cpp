@@ -169,6 +169,60 @@ void write_pointe_npz(const fs::path& path, const io::PointCloud& pc) {
   write_file_atomically(path, bytes.data(), bytes.size());
 }
 
+nlohmann::ordered_json edit_metadata(const PreparedShape& shape, const EditRequest& req, const EditOutcome& oc,
+                                     EditSession& session) {
+  const Prepared& prep = shape.prep;
+  const EditResult& r = oc.result;
+  const EditOptions& e = req.edit;
+  const int n = int(prep.model_indices.size());
+  const int total = int(r.samples.size() / 6);
+  Json meta;
+  meta["tool"] = "blendedpc";
+  meta["input"] = shape.path.string();
+  meta["input_read"] = {{"up", shape.read.up}, {"obj_samples", shape.read.obj_samples}, {"obj_seed", shape.read.seed}};
+  meta["prompt"] = req.prompt;
+  meta["copy_prompt"] = req.copy_prompt;
+  meta["category"] = shape.category;
+  meta["category_rule"] = shape.category_rule;
+  meta["part"] = oc.parts.empty() ? std::string() : oc.parts.front();
+  meta["parts"] = oc.parts;
+  meta["part_source"] = oc.part_source;
+  meta["parts_mentioned"] = oc.parts_mentioned;
+meta["part_how"] = oc.part_how;
+  meta["points"] = n;
+  meta["points_output"] = total;
+  meta["points_edited"] = int(oc.part_indices.size());
+  meta["t_r"] = e.t_r;
+  meta["transition_step"] = r.transition_step;
+  meta["steps"] = e.steps;
+  meta["upsampled"] = oc.upsampled;
+  if (!oc.upsample_note.empty()) meta["upsample_note"] = oc.upsample_note;
+  meta["upsample_steps"] = oc.upsampled ? e.upsample_steps : 0;
+  meta["upsample_steps_requested"] = e.upsample_steps;
+  meta["guidance_scale"] = e.guidance_scale;
+  meta["precision"] = nn::precision_name(nn::precision());
+  meta["mode"] = mode_name(e.mode);
+  if (e.mode == EditMode::repaint) meta["repaint"] = {{"jump", e.repaint_jump}, {"resample", e.repaint_resample}};
+  meta["seed"] = req.seed;
+  meta["noise"] = req.noise_replay.empty() ? "seeded (std::mt19937_64 per run/stage, Box-Muller)"
+                                           : "replay " + req.noise_replay.string();
+  meta["postprocess"] = req.postprocess;
+  meta["frame"] = frame_description(prep.frame);
+  meta["frame_kind"] = frame_kind(prep.frame);
+  meta["normalization"] = {{"center", {prep.norm.center.x(), prep.norm.center.y(), prep.norm.center.z()}},
+                           {"scale", prep.norm.scale}};
+  meta["chain"] = shape.chain;
+  meta["points_sha256"] = shape.points_hash;
+  meta["models"] = session.model_files(shape.category, oc.upsampled, !req.mask && !req.labels);
+  if (!oc.copy_key.empty()) meta["copy_pass"] = {{"key", oc.copy_key}, {"reused", r.copy_reused}};
+  meta["denoiser_calls"] = {{"base", r.base_calls}, {"upsampler", r.upsampler_calls}};
+  meta["seconds"] = {{"copy_pass", r.seconds_copy},
+                     {"edit_pass", r.seconds_edit},
+                     {"upsample", r.seconds_upsample},
+                     {"total", oc.seconds_total}};
+  return meta;
+}
+
 std::vector<std::string> write_edit_outputs(const fs::path& out, const PreparedShape& shape, const EditRequest& req,
                                             const EditOutcome& oc, EditSession& session, const OutputOptions& opt) {
   const Prepared& prep = shape.prep;
@@ -257,51 +311,10 @@ std::vector<std::string> write_edit_outputs(const fs::path& out, const PreparedS
       save("before_after", render::tile_images({in_png, out_png}));
     }
 
-    const EditOptions& e = req.edit;
     Json meta;
     meta["tool"] = "blendedpc";
     meta["created"] = iso_time();
-    meta["input"] = shape.path.string();
-    meta["input_read"] = {{"up", shape.read.up}, {"obj_samples", shape.read.obj_samples}, {"obj_seed", shape.read.seed}};
-    meta["prompt"] = req.prompt;
-    meta["copy_prompt"] = req.copy_prompt;
-    meta["category"] = shape.category;
-    meta["category_rule"] = shape.category_rule;
-    meta["part"] = oc.parts.empty() ? std::string() : oc.parts.front();
-    meta["parts"] = oc.parts;
-    meta["part_source"] = oc.part_source;
-    meta["parts_mentioned"] = oc.parts_mentioned;
-    meta["points"] = n;
-    meta["points_output"] = total;
-    meta["points_edited"] = int(part_idx.size());
-    meta["t_r"] = e.t_r;
-    meta["transition_step"] = r.transition_step;
-    meta["steps"] = e.steps;
-    meta["upsampled"] = oc.upsampled;
-    if (!oc.upsample_note.empty()) meta["upsample_note"] = oc.upsample_note;
-    meta["upsample_steps"] = oc.upsampled ? e.upsample_steps : 0;
-    meta["upsample_steps_requested"] = e.upsample_steps;
-    meta["guidance_scale"] = e.guidance_scale;
-    meta["precision"] = nn::precision_name(nn::precision());
-    meta["mode"] = mode_name(e.mode);
-    if (e.mode == EditMode::repaint) meta["repaint"] = {{"jump", e.repaint_jump}, {"resample", e.repaint_resample}};
-    meta["seed"] = req.seed;
-    meta["noise"] = req.noise_replay.empty() ? "seeded (std::mt19937_64 per run/stage, Box-Muller)"
-                                             : "replay " + req.noise_replay.string();
-    meta["postprocess"] = req.postprocess;
-    meta["frame"] = frame_description(prep.frame);
-    meta["frame_kind"] = frame_kind(prep.frame);
-    meta["normalization"] = {{"center", {prep.norm.center.x(), prep.norm.center.y(), prep.norm.center.z()}},
-                             {"scale", prep.norm.scale}};
-    meta["chain"] = shape.chain;
-    meta["points_sha256"] = shape.points_hash;
-    meta["models"] = session.model_files(shape.category, oc.upsampled, !req.mask && !req.labels);
-    if (!oc.copy_key.empty()) meta["copy_pass"] = {{"key", oc.copy_key}, {"reused", r.copy_reused}};
-    meta["denoiser_calls"] = {{"base", r.base_calls}, {"upsampler", r.upsampler_calls}};
-    meta["seconds"] = {{"copy_pass", r.seconds_copy},
-                       {"edit_pass", r.seconds_edit},
-                       {"upsample", r.seconds_upsample},
-                       {"total", oc.seconds_total}};
+    meta.update(edit_metadata(shape, req, oc, session));
     files.push_back("metadata.json");
     if (opt.html) files.push_back("viewer.html");
     meta["files"] = files;

@@ -9,6 +9,7 @@
 // (what `blendedpc upsample --from` continues from); with npz also .npz twins,
 // with render the PNGs.
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,11 @@ struct OutputOptions {
 // with `overwrite`; its parent can be created and written. InputError naming
 // the folder otherwise.
 void check_output_dir(const std::filesystem::path& out, bool overwrite);
+
+// What metadata.json records of one edit, less the creation time and the file list
+// (write_edit_outputs adds those; the C++ and Python API return it with each result).
+nlohmann::ordered_json edit_metadata(const PreparedShape& shape, const EditRequest& req, const EditOutcome& oc,
+                                     EditSession& session);
 
 // Writes and publishes; returns the file names written.
 std::vector<std::string> write_edit_outputs(const std::filesystem::path& out, const PreparedShape& shape,
