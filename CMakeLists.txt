@@ -28,11 +28,6 @@ option(BLENDEDPC_UNITY_BUILD "Merge each target's sources into a few translation
 if(BLENDEDPC_UNITY_BUILD AND NOT DEFINED CMAKE_UNITY_BUILD)
   set(CMAKE_UNITY_BUILD ON)
 endif()
-if(CMAKE_UNITY_BUILD AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  # A class of a .cpp file that holds a type of that file's anonymous namespace is
-  # fine; GCC warns about it once the file is included into a unity source.
-  add_compile_options(-Wno-subobject-linkage)
-endif()
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -46,8 +41,6 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   # GCC 12 reports Eigen's AVX-512 packet math as maybe-uninitialized wherever it is inlined
   # (GCC bug 105593, a false positive: hundreds of warnings from a dozen translation units).
   add_compile_options(-Wno-maybe-uninitialized)
-  # "may overlap up to 9223372036854775813 bytes" on `"literal" + std::string` (GCC bug 105329).
-  add_compile_options(-Wno-restrict)
 endif()
 if(BLENDEDPC_NATIVE)
   # Eigen's AVX-512 path measured slower than its 256-bit path on Zen 4

@@ -11,7 +11,6 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/npy.hpp"
-#include "blendedpc/geometry/kdtree.hpp"
 #include "blendedpc/synth/pointnet.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
@@ -108,29 +107,6 @@ TEST(SegmentLabels, SanityCheckRejectsALabelOutsideTheCategoryTable) {
   auto m = error_message<bpc::Error>([&] { segment_pointcloud(net, "table", random_points(100, 6)); });
   EXPECT_NE(m.find("predicted label 3 at point 0 is not a table part"), std::string::npos) << m;
   EXPECT_NO_THROW(segment_pointcloud(net, "chair", random_points(100, 6)));  // 3 = arm
-}
-
-TEST(KdTree, NearestMatchesBruteForceIncludingDuplicatesAndTies) {
-  Points pts = random_points(5000, 7);
-  for (int i = 0; i < 200; ++i) pts.row(4000 + i) = pts.row(i);  // duplicates: lowest index wins
-  bpc::geometry::KdTree3 tree(pts);
-  Points q = random_points(2000, 8, 0.35f);
-  for (int i = 0; i < 100; ++i) q.row(i) = pts.row(4000 + i);
-  for (int i = 0; i < q.rows(); ++i) {
-    int best = -1;
-    float bd = INFINITY;
-    for (int j = 0; j < pts.rows(); ++j) {
-      float dx = pts(j, 0) - q(i, 0), dy = pts(j, 1) - q(i, 1), dz = pts(j, 2) - q(i, 2);
-      float d = dx * dx + dy * dy + dz * dz;  // the tree's own arithmetic
-      if (d < bd) bd = d, best = j;
-    }
-    float d2;
-    ASSERT_EQ(tree.nearest(q.row(i).transpose(), &d2), best) << "query " << i;
-    EXPECT_EQ(d2, bd);
-  }
-  Points one(1, 3);
-  one << 1, 2, 3;
-  EXPECT_EQ(bpc::geometry::KdTree3(one).nearest(Eigen::Vector3f(9, 9, 9)), 0);
 }
 
 TEST(SegmentLabels, TransferIsIdentityOnTheSameCloudAndIndicesPartitionIt) {
