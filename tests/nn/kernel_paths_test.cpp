@@ -228,8 +228,9 @@ TEST(KernelPathsAgree, WithinRoundingOfEachOther) {
       worst = std::max(worst, std::fabs(double(got[i].second.linear[e]) - ref.linear[e]) / ref.linear_mag[e]);
     std::printf("[ paths ] %s vs portable: products max |d| / sum|terms| = %.3g\n", name.c_str(), worst);
     EXPECT_LT(worst, 2 * std::ldexp(1.0, -24) * std::sqrt(double(kK))) << name << " linear";
-    if (got[i].first.own_gemm || got[i].first.path == KernelPath::Avx512)  // OpenBLAS otherwise: the same products
+    if (got[i].first.own_gemm || got[i].first.path == KernelPath::Avx512) {  // OpenBLAS otherwise: the same products
       EXPECT_NE(got[i].second.linear, ref.linear) << name << ": another path should round differently somewhere";
+    }
     EXPECT_LT(max_rel(got[i].second.attn, ref.attn), 2e-6) << name << " attention";
     EXPECT_LT(max_rel(got[i].second.causal, ref.causal), 2e-6) << name << " causal attention";
     EXPECT_NE(got[i].second.attn, ref.attn) << name << ": another path should round differently somewhere";
