@@ -307,36 +307,16 @@ Mesh Session::mesh(const Cloud& input, Frame frame, int grid, const RunOptions& 
   if (grid < 2 || grid > 512) throw InputError("grid", "expected 2..512 samples a side, got " + std::to_string(grid));
   io::PointCloud cloud = to_internal(input, "input");
   bpc::model::SdfModel& sdf = m_->session.sdf_model();
-  const int n_ctx = sdf.config().n_ctx;
-  if (cloud.size() < n_ctx)
-    throw InputError("input", "has " + std::to_string(cloud.size()) + " points; the SDF model's context is " +
-                                  std::to_string(n_ctx) + " points (sample the shape with more)");
   // As `blendedpc mesh`: the edit's input preparation, FPS to the model's context.
-  edit::Prepared p = edit::prepare_input(cloud, to_frame(frame), n_ctx, 0, 0);
-  std::vector<float> xyz(size_t(3) * n_ctx), rgb;
-  for (int i = 0; i < n_ctx; ++i)
-    for (int c = 0; c < 3; ++c) xyz[size_t(c) * n_ctx + i] = p.model_coords(i, c);
-  if (cloud.has_rgb()) {
-    rgb.resize(size_t(3) * n_ctx);
-    for (int i = 0; i < n_ctx; ++i)
-      for (int c = 0; c < 3; ++c) rgb[size_t(i) * 3 + c] = cloud.rgb(p.model_indices[size_t(i)], c);
-  }
+  const edit::SdfContext sc = edit::sdf_context(cloud, to_frame(frame), sdf.config().n_ctx, "input");
   bpc::model::SdfGridOptions g;
   g.grid_size = grid;
   g.progress = m_->progress_for(run, epoch);
-  bpc::geometry::Mesh m = bpc::model::mesh_from_cloud(sdf, xyz, rgb, g);
-  io::Coords v(Eigen::Index(m.vertex_count()), 3);
-  for (Eigen::Index i = 0; i < v.rows(); ++i)
-    for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
-  v = p.to_source(v);
+  bpc::geometry::Mesh m = bpc::model::mesh_from_cloud(sdf, sc.xyz, sc.rgb, g);
+  edit::mesh_to_source(m, sc.prep);
   Mesh out;
-  out.vertices.resize(m.verts.size());
-  for (Eigen::Index i = 0; i < v.rows(); ++i)
-    for (int c = 0; c < 3; ++c) out.vertices[size_t(i) * 3 + c] = v(i, c);
+  out.vertices = std::move(m.verts);
   out.faces = std::move(m.faces);
-  // ShapeTalk's axis map P = (-z, x, y) is a reflection: its inverse reverses the winding.
-  if (p.frame != edit::InputFrame::z_up)
-    for (size_t f = 0; f + 2 < out.faces.size(); f += 3) std::swap(out.faces[f], out.faces[f + 1]);
   out.rgb = std::move(m.rgb);
   return out;
 }

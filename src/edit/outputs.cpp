@@ -87,15 +87,7 @@ geometry::Mesh edit_mesh(EditSession& session, const std::vector<float>& chw, in
   g.grid_size = opt.mesh_grid;
   g.progress = opt.progress;
   geometry::Mesh m = model::mesh_from_cloud(sdf, xyz, rgb, g);
-  io::Coords v(int(m.vertex_count()), 3);
-  for (int i = 0; i < v.rows(); ++i)
-    for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
-  v = prep.to_source(v);
-  for (int i = 0; i < v.rows(); ++i)
-    for (int c = 0; c < 3; ++c) m.verts[size_t(i) * 3 + c] = v(i, c);
-  // ShapeTalk's axis map P = (-z, x, y) is a reflection: its inverse reverses the winding.
-  if (prep.frame != InputFrame::z_up)
-    for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
+  mesh_to_source(m, prep);
   return m;
 }
 

@@ -76,4 +76,32 @@ Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_poin
   return p;
 }
 
+SdfContext sdf_context(const io::PointCloud& cloud, InputFrame frame, int n_ctx, const std::string& subject) {
+  if (cloud.size() < n_ctx)
+    throw InputError(subject, "has " + std::to_string(cloud.size()) + " points; the SDF model's context is " +
+                                  std::to_string(n_ctx) + " points (sample the shape with more)");
+  SdfContext s;
+  s.prep = prepare_input(cloud, frame, n_ctx, 0, 0);
+  s.xyz.resize(size_t(3) * n_ctx);
+  for (int i = 0; i < n_ctx; ++i)
+    for (int c = 0; c < 3; ++c) s.xyz[size_t(c) * n_ctx + i] = s.prep.model_coords(i, c);
+  if (cloud.has_rgb()) {
+    s.rgb.resize(size_t(3) * n_ctx);
+    for (int i = 0; i < n_ctx; ++i)
+      for (int c = 0; c < 3; ++c) s.rgb[size_t(i) * 3 + c] = cloud.rgb(s.prep.model_indices[size_t(i)], c);
+  }
+  return s;
+}
+
+void mesh_to_source(geometry::Mesh& m, const Prepared& prep) {
+  io::Coords v(Eigen::Index(m.vertex_count()), 3);
+  for (Eigen::Index i = 0; i < v.rows(); ++i)
+    for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
+  v = prep.to_source(v);
+  for (Eigen::Index i = 0; i < v.rows(); ++i)
+    for (int c = 0; c < 3; ++c) m.verts[size_t(i) * 3 + c] = v(i, c);
+  if (prep.frame != InputFrame::z_up)
+    for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
+}
+
 }  // namespace bpc::edit

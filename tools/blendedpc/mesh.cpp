@@ -47,45 +47,15 @@ int run_mesh(const MeshCliOptions& o, const Context& ctx) {
   io::PointCloud cloud = io::read_point_cloud(o.in);
   io::validate(cloud, o.in);
   model::SdfModel sdf = model::SdfModel::load(model_path);
-  const int n_ctx = sdf.config().n_ctx;
-  if (cloud.size() < n_ctx)
-    throw InputError(o.in, "has " + std::to_string(cloud.size()) + " points; the SDF model's context is " +
-                               std::to_string(n_ctx) + " points (sample the shape with more)");
   const edit::InputFrame frame = edit::detect_frame(o.in, o.up);
-  edit::Prepared p = edit::prepare_input(cloud, frame, n_ctx, 0, 0);
-  std::vector<float> xyz(size_t(3) * n_ctx), rgb;
-  for (int i = 0; i < n_ctx; ++i)
-    for (int c = 0; c < 3; ++c) xyz[size_t(c) * n_ctx + i] = p.model_coords(i, c);
-  if (cloud.has_rgb()) {
-    rgb.resize(size_t(3) * n_ctx);
-    for (int i = 0; i < n_ctx; ++i)
-      for (int c = 0; c < 3; ++c) rgb[size_t(i) * 3 + c] = cloud.rgb(p.model_indices[size_t(i)], c);
-  }
+  const edit::SdfContext sc = edit::sdf_context(cloud, frame, sdf.config().n_ctx, o.in);
   ProgressBar bar(ctx.progress());
   model::SdfGridOptions g;
   g.grid_size = o.grid;
   g.batch_size = o.batch;
   g.progress = bar.callback();
-  geometry::Mesh m = model::mesh_from_cloud(sdf, xyz, rgb, g);
-  // back to the input's frame and scale
-  io::Coords v(int(m.vertex_count()), 3);
-  for (int i = 0; i < v.rows(); ++i)
-    for (int c = 0; c < 3; ++c) v(i, c) = m.verts[size_t(i) * 3 + c];
-  v = p.to_source(v);
-  for (int i = 0; i < v.rows(); ++i)
-    for (int c = 0; c < 3; ++c) m.verts[size_t(i) * 3 + c] = v(i, c);
-  // Keep faces counter-clockwise seen from outside: ShapeTalk's axis map
-  // P = (-z, x, y) is a reflection, so its inverse reverses the winding.
-  io::Coords basis = io::Coords::Zero(4, 3);
-  for (int c = 0; c < 3; ++c) basis(c + 1, c) = 1.f;
-  basis = p.to_source(basis);
-  Eigen::Matrix3f lin;
-  for (int c = 0; c < 3; ++c) lin.col(c) = (basis.row(c + 1) - basis.row(0)).transpose();
-  const float det = lin(0, 0) * (lin(1, 1) * lin(2, 2) - lin(1, 2) * lin(2, 1)) -
-                    lin(0, 1) * (lin(1, 0) * lin(2, 2) - lin(1, 2) * lin(2, 0)) +
-                    lin(0, 2) * (lin(1, 0) * lin(2, 1) - lin(1, 1) * lin(2, 0));
-  if (det < 0)
-    for (size_t f = 0; f < m.face_count(); ++f) std::swap(m.faces[f * 3], m.faces[f * 3 + 1]);
+  geometry::Mesh m = model::mesh_from_cloud(sdf, sc.xyz, sc.rgb, g);
+  edit::mesh_to_source(m, sc.prep);
   io::write_mesh(out, m);
   if (!ctx.quiet)
     std::printf("wrote: %s (%zu vertices, %zu faces, grid %d^3, %s)\n", out.string().c_str(), m.vertex_count(),

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "blendedpc/geometry/frames.hpp"
+#include "blendedpc/geometry/mesh.hpp"
 #include "blendedpc/io/point_cloud.hpp"
 
 namespace bpc::edit {
@@ -42,5 +43,19 @@ struct Prepared {
 // keeps the original frame and scale); ignored for ShapeTalk NPZ frames.
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
                        int64_t start_second, const geometry::Normalization* fixed = nullptr);
+
+// The SDF model's context from a cloud (`blendedpc mesh`, the API's mesh): the input prepared as
+// for an edit with FPS to n_ctx points, as model::mesh_from_cloud takes them (xyz [3, n_ctx];
+// rgb [n_ctx, 3], empty when the cloud has none). Too few points is an InputError on `subject`.
+struct SdfContext {
+  Prepared prep;
+  std::vector<float> xyz, rgb;
+};
+SdfContext sdf_context(const io::PointCloud& cloud, InputFrame frame, int n_ctx, const std::string& subject);
+
+// A mesh in the model frame, moved back to the input's frame and scale. ShapeTalk's axis map
+// P = (-z, x, y) is a reflection, so its inverse reverses the winding: the faces are flipped
+// to keep facing outwards.
+void mesh_to_source(geometry::Mesh& m, const Prepared& prep);
 
 }  // namespace bpc::edit
