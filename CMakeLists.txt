@@ -41,6 +41,10 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   # GCC 12 reports Eigen's AVX-512 packet math as maybe-uninitialized wherever it is inlined
   # (GCC bug 105593, a false positive: hundreds of warnings from a dozen translation units).
   add_compile_options(-Wno-maybe-uninitialized)
+  # False positives of GCC 12 as well: -Wrestrict on `"literal" + std::string` (GCC bug 105329),
+  # and -Wsubobject-linkage in unity builds, where a class of one .cpp holds a type from that
+  # file's anonymous namespace (merged, the namespace is no longer the file's own).
+  add_compile_options(-Wno-restrict $<$<COMPILE_LANGUAGE:CXX>:-Wno-subobject-linkage>)
 endif()
 if(BLENDEDPC_NATIVE)
   # Eigen's AVX-512 path measured slower than its 256-bit path on Zen 4
