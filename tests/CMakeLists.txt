@@ -1,7 +1,12 @@
 include(GoogleTest)
 
-# Test files compile one at a time: their local helpers share names across files.
-set(CMAKE_UNITY_BUILD OFF)
+# Test code compiles at -O1: the work it checks runs in the libraries (-O3), and -O1 takes
+# about a third off each test file's compile (g++ 12, io/formats_test.cpp: 8.3 -> 5.4 CPU-s).
+add_compile_options($<$<CONFIG:Release>:-O1>)
+
+# Test executables are unity builds like the libraries (BLENDEDPC_UNITY_BUILD): the files of
+# one folder share a translation unit, so a helper that two of them need lives in a header
+# (testing/, <module>/*_util.hpp), and file-local names must differ between files.
 
 # Shared test helpers: fixture/realdata locations, tolerances, temp dirs.
 add_library(bpc_testing STATIC testing/testing.cpp)

@@ -18,10 +18,11 @@
 
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/weights/safetensors.hpp"
+#include "cli_helpers.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
-using bpc::testing::run_command;
+using namespace bpc::testing::cli;
 
 namespace {
 
@@ -40,19 +41,7 @@ constexpr bool kAsan = false;
 constexpr int kTimeoutS = 120;             // generous: sanitizer builds on a loaded machine
 constexpr long kVirtualLimitKb = 6L << 20;  // 6 GiB of address space (OpenMP/BLAS reserve some)
 
-std::string bin() { return bpc::testing::blendedpc_bin().string(); }
-fs::path tiny_tool() { return fs::path(BLENDEDPC_TEST_BINARY_DIR) / "tools/make-tiny-weights/make-tiny-weights"; }
 
-const fs::path& tiny_models() {
-  static fs::path dir = [] {
-    fs::path d = fs::path(BLENDEDPC_TEST_BINARY_DIR) / "test-scratch" / "tiny-models-bad-input";
-    std::string out;
-    if (run_command(tiny_tool().string() + " --out " + d.string(), &out) != 0)
-      throw std::runtime_error("make-tiny-weights failed: " + out);
-    return d;
-  }();
-  return dir;
-}
 
 void write_bytes(const fs::path& p, const std::string& bytes) {
   std::ofstream f(p, std::ios::binary);

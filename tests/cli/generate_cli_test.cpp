@@ -5,26 +5,13 @@
 
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/io/ply.hpp"
+#include "cli_helpers.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
-using bpc::testing::run_command;
+using namespace bpc::testing::cli;
 
 namespace {
-
-std::string bin() { return bpc::testing::blendedpc_bin().string(); }
-fs::path tiny_tool() { return fs::path(BLENDEDPC_TEST_BINARY_DIR) / "tools/make-tiny-weights/make-tiny-weights"; }
-
-const fs::path& tiny_models() {
-  static fs::path d = [] {
-    fs::path p = fs::path(BLENDEDPC_TEST_BINARY_DIR) / "test-scratch" / "tiny-models-generate";
-    std::string out;
-    if (run_command(tiny_tool().string() + " --out " + p.string(), &out) != 0)
-      throw std::runtime_error("make-tiny-weights failed: " + out);
-    return p;
-  }();
-  return d;
-}
 
 std::string gen_cmd(const fs::path& out, const std::string& extra) {
   return bin() + " generate --quiet --prompt 'a red chair' --models " + tiny_models().string() + " --out " +

@@ -2,14 +2,11 @@
 #include <nlohmann/json.hpp>
 
 #include "blendedpc/core/fileutil.hpp"
+#include "cli_helpers.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
-using bpc::testing::run_command;
-
-namespace {
-std::string bin() { return bpc::testing::blendedpc_bin().string(); }
-}
+using namespace bpc::testing::cli;
 
 // Tensor and parameter counts agree with the fixture's own description.
 TEST(InfoCli, CountsMatchFixtureDescription) {

@@ -8,26 +8,13 @@
 #include <sstream>
 
 #include "blendedpc/core/fileutil.hpp"
+#include "cli_helpers.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
-using bpc::testing::run_command;
+using namespace bpc::testing::cli;
 
 namespace {
-
-std::string bin() { return bpc::testing::blendedpc_bin().string(); }
-fs::path tiny_tool() { return fs::path(BLENDEDPC_TEST_BINARY_DIR) / "tools/make-tiny-weights/make-tiny-weights"; }
-
-const fs::path& tiny_models() {
-  static fs::path d = [] {
-    fs::path p = fs::path(BLENDEDPC_TEST_BINARY_DIR) / "test-scratch" / "tiny-models-mesh";
-    std::string out;
-    if (run_command(tiny_tool().string() + " --out " + p.string(), &out) != 0)
-      throw std::runtime_error("make-tiny-weights failed: " + out);
-    return p;
-  }();
-  return d;
-}
 
 // A lumpy closed shell of n points, Y up, radius ~0.4 (an .xyz text file).
 void write_cloud(const fs::path& p, int n, bool with_nan = false) {

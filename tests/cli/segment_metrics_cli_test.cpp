@@ -3,25 +3,13 @@
 #include <nlohmann/json.hpp>
 
 #include "blendedpc/io/read.hpp"
+#include "cli_helpers.hpp"
 #include "testing/testing.hpp"
 
 namespace fs = std::filesystem;
-using bpc::testing::run_command;
+using namespace bpc::testing::cli;
 
 namespace {
-std::string bin() { return bpc::testing::blendedpc_bin().string(); }
-
-fs::path tiny_models() {
-  static fs::path dir = [] {
-    fs::path d = fs::path(BLENDEDPC_TEST_BINARY_DIR) / "test-scratch" / "tiny-models-eval";
-    std::string out;
-    if (run_command((fs::path(BLENDEDPC_TEST_BINARY_DIR) / "tools/make-tiny-weights/make-tiny-weights").string() +
-                        " --out " + d.string(), &out) != 0)
-      throw std::runtime_error("make-tiny-weights failed: " + out);
-    return d;
-  }();
-  return dir;
-}
 
 fs::path shapetalk_chair() {
   // The real ShapeTalk chair shipped with BlendedPC (fixtures/shapetalk).

@@ -36,18 +36,18 @@ extern char** environ;
 namespace fs = std::filesystem;
 using bpc::testing::run_command;
 using namespace bpc::eval;
+using bpc::testing::shapetalk_csv_dir;
 
 namespace {
 
 std::string bin() { return bpc::testing::blendedpc_bin().string(); }
 fs::path tiny_tool() { return bpc::testing::blendedpc_bin().parent_path().parent_path() / "make-tiny-weights/make-tiny-weights"; }
-fs::path csv_dir() { return bpc::testing::realdata_dir() / "shapetalk_restricted/csv"; }
 fs::path fixture_shapes() { return bpc::testing::fixtures_dir() / "shapetalk"; }
 fs::path scratch_root() { return bpc::testing::blendedpc_bin().parent_path().parent_path().parent_path() / "test-scratch"; }
 
 std::vector<fs::path> real_csvs() {
-  return {csv_dir() / "blendedpc_v0_chair_test_head20.csv", csv_dir() / "blendedpc_v0_table_test_head16.csv",
-          csv_dir() / "blendedpc_v0_lamp_test_head16.csv"};
+  return {shapetalk_csv_dir() / "blendedpc_v0_chair_test_head20.csv", shapetalk_csv_dir() / "blendedpc_v0_table_test_head16.csv",
+          shapetalk_csv_dir() / "blendedpc_v0_lamp_test_head16.csv"};
 }
 
 // Tiny edit models (make-tiny-weights) plus a tiny ShapeTalk classifier and a
@@ -203,7 +203,7 @@ const Reference& reference() {
 }  // namespace
 
 TEST(EvalCli, RealRowsWithTheThreeFixtureShapesGiveAReportAndAbsentShapesFailCleanly) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   BPC_REQUIRE_DIR(fixture_shapes());
   bpc::testing::ScratchDir d("eval-real");
   auto rows = select_rows(real_csvs(), RowSelection{});
@@ -292,7 +292,7 @@ TEST(EvalCli, RealRowsWithTheThreeFixtureShapesGiveAReportAndAbsentShapesFailCle
 }
 
 TEST(EvalCli, KilledRunResumesWithoutLosingOrDuplicatingRows) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   BPC_REQUIRE_DIR(fixture_shapes());
   const Reference& ref = reference();
   const fs::path run = ref.root / "killed";
@@ -335,7 +335,7 @@ TEST(EvalCli, KilledRunResumesWithoutLosingOrDuplicatingRows) {
 }
 
 TEST(EvalCli, ShardsMergeIntoTheUnshardedReport) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   BPC_REQUIRE_DIR(fixture_shapes());
   const Reference& ref = reference();
   std::vector<fs::path> dirs;
@@ -366,20 +366,27 @@ TEST(EvalCli, ShardsMergeIntoTheUnshardedReport) {
 }
 
 TEST(EvalCli, ResumingWithOtherOptionsIsRefused) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   BPC_REQUIRE_DIR(fixture_shapes());
-  const Reference& ref = reference();
+  // A run of its own, one row: the refusal depends on the recorded options only.
+  bpc::testing::ScratchDir d("eval-other-options");
+  const std::vector<fs::path> csvs = {real_csvs()[0]};
+  link_shapes(d / "shapetalk", select_rows(csvs, RowSelection{}));
   std::string out;
-  int rc = run_command(eval_cmd(ref.csvs, ref.shapetalk, ref.run, ref_args() + " --seed 5"), &out);
+  int first = run_command(eval_cmd(csvs, d / "shapetalk", d / "run", "--limit 1"), &out);
+  ASSERT_EQ(first, expected_rc(d / "run")) << out;
+  ASSERT_EQ(lines(d / "run").size(), 1u) << out;
+  int rc = run_command(eval_cmd(csvs, d / "shapetalk", d / "run", "--limit 1 --seed 5"), &out);
   EXPECT_EQ(rc, 2) << out;
   EXPECT_NE(out.find("other options (edit)"), std::string::npos) << out;
+  EXPECT_EQ(lines(d / "run").size(), 1u) << "a refused resume must not touch the results";
 }
 
 // --sample N: ChangeIt3D's --sub_sample_dataset rule (np.random.seed(S); DataFrame.sample(N)),
 // recorded in every row and in the run's configuration; no shape is present, so every
 // row fails at its input quickly and only the choice of rows is tested.
 TEST(EvalCli, SampleTakesTheSeededRowsInTheOrderDrawn) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   bpc::testing::ScratchDir d("eval-sample");
   fs::create_directories(d / "empty");
   std::string out;

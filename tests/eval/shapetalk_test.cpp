@@ -11,17 +11,17 @@
 
 namespace fs = std::filesystem;
 using namespace bpc::eval;
+using bpc::testing::shapetalk_csv_dir;
 
 namespace {
-fs::path csv_dir() { return bpc::testing::realdata_dir() / "shapetalk_restricted/csv"; }
-fs::path chair_csv() { return csv_dir() / "blendedpc_v0_chair_test_head20.csv"; }
-fs::path table_csv() { return csv_dir() / "blendedpc_v0_table_test_head16.csv"; }
-fs::path lamp_csv() { return csv_dir() / "blendedpc_v0_lamp_test_head16.csv"; }
-fs::path kcm_csv() { return csv_dir() / "kcmacauley_shapetalk_preprocessed_filtered_for_shape_removal.csv"; }
+fs::path chair_csv() { return shapetalk_csv_dir() / "blendedpc_v0_chair_test_head20.csv"; }
+fs::path table_csv() { return shapetalk_csv_dir() / "blendedpc_v0_table_test_head16.csv"; }
+fs::path lamp_csv() { return shapetalk_csv_dir() / "blendedpc_v0_lamp_test_head16.csv"; }
+fs::path kcm_csv() { return shapetalk_csv_dir() / "kcmacauley_shapetalk_preprocessed_filtered_for_shape_removal.csv"; }
 }  // namespace
 
 TEST(ShapeTalkCsv, ReadsEveryRealRowByHeaderName) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   EXPECT_EQ(read_shapetalk_csv(chair_csv()).size(), 20u);
   EXPECT_EQ(read_shapetalk_csv(table_csv()).size(), 16u);
   EXPECT_EQ(read_shapetalk_csv(lamp_csv()).size(), 16u);
@@ -37,7 +37,7 @@ TEST(ShapeTalkCsv, ReadsEveryRealRowByHeaderName) {
 }
 
 TEST(ShapeTalkCsv, BothColumnOrdersGiveTheRightLlamaUtterance) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   // chair: ..., utterance_llama3, source_random_wnlemma; table: ..., source_random_wnlemma, utterance_llama3.
   auto c = read_shapetalk_csv(chair_csv());
   EXPECT_EQ(c[0].utterance_llama3, "a chair with short legs");
@@ -51,7 +51,7 @@ TEST(ShapeTalkCsv, BothColumnOrdersGiveTheRightLlamaUtterance) {
 }
 
 TEST(ShapeTalkCsv, NestedQuotesInListFieldsDoNotShiftColumns) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   // chair row 7: tokens = "['the', 'target', ""'s"", 'legs', ...]" (doubled quotes inside a quoted field).
   auto c = read_shapetalk_csv(chair_csv());
   EXPECT_EQ(c[7].prompt, "the target 's legs are bend at an angle");
@@ -93,7 +93,7 @@ TEST(ShapeTalkSelect, FiltersBySplitAndClassInFileOrder) {
 }
 
 TEST(ShapeTalkSelect, RealBlendedPcRowsAllSelectedWithUniqueStableIds) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   auto rows = select_rows({chair_csv(), table_csv(), lamp_csv()}, RowSelection{});
   EXPECT_EQ(rows.size(), 52u);
   std::set<std::string> ids;
@@ -116,7 +116,7 @@ TEST(ShapeTalkRowId, DependsOnUtteranceAndRow) {
 }
 
 TEST(ShapeTalkPart, FirstPartColumnNamingAPartWinsSkippingUnknownAndSentences) {
-  BPC_REQUIRE_DIR(csv_dir());
+  BPC_REQUIRE_DIR(shapetalk_csv_dir());
   auto c = read_shapetalk_csv(chair_csv());
   EXPECT_EQ(csv_part(c[0]).part, "leg");
   EXPECT_EQ(csv_part(c[0]).column, "part_keywords");

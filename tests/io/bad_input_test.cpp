@@ -13,6 +13,7 @@
 namespace fs = std::filesystem;
 namespace io = bpc::io;
 using namespace bpc::io::test;
+using bpc::testing::contains;
 
 namespace {
 
@@ -38,8 +39,6 @@ std::string ply_binary(int n_written, const std::string& header = kPlyHeader3) {
   for (int i = 0; i < n_written * 3; ++i) append_le(s, float(i));
   return s;
 }
-
-bool contains(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
 
 }  // namespace
 

@@ -24,6 +24,7 @@
 namespace fs = std::filesystem;
 namespace geometry = bpc::geometry;
 namespace io = bpc::io;
+using bpc::testing::contains;
 using bpc::testing::error_message;
 
 namespace {
@@ -36,8 +37,6 @@ std::string le(T v) {
   std::memcpy(s.data(), &v, sizeof(T));
   return s;
 }
-
-bool contains(const std::string& s, const std::string& w) { return s.find(w) != std::string::npos; }
 
 const std::string kBinHead =
     "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n";

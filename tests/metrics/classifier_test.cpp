@@ -25,7 +25,7 @@ using namespace bpc::model;
 using namespace bpc::synth;
 using bpc::io::Coords;
 
-Coords random_cloud(int n, uint32_t seed) {
+Coords gaussian_cloud(int n, uint32_t seed) {
   std::mt19937 g(seed);
   std::normal_distribution<float> u(0.0f, 0.2f);
   Coords c(n, 3);
@@ -58,7 +58,7 @@ TEST_F(TinyClassifier, LoadsTheShapeTalkClassMapAndFullSizeLayout) {
 }
 
 TEST_F(TinyClassifier, ProbabilitiesSumToOneAndIgnorePointOrderPositionAndScale) {
-  Coords c = random_cloud(700, 1);
+  Coords c = gaussian_cloud(700, 1);
   auto o = clf->classify(c);
   EXPECT_NEAR(o.probs.sum(), 1.0f, 1e-5);
   Coords shuffled = c.colwise().reverse();
@@ -75,7 +75,7 @@ TEST_F(TinyClassifier, ProbabilitiesSumToOneAndIgnorePointOrderPositionAndScale)
 TEST_F(TinyClassifier, F16FileGivesNearlyTheSameOutputs) {
   tiny_pointnet_cls_weights(7, shapetalk_classes(), bpc::weights::DType::F16).write(*dir / "cls16.safetensors");
   auto c16 = ShapeClassifier::load(*dir / "cls16.safetensors");
-  Coords c = random_cloud(500, 2);
+  Coords c = gaussian_cloud(500, 2);
   auto a = clf->classify(c).probs, b = c16.classify(c).probs;
   EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 5e-2);
 }
@@ -157,7 +157,7 @@ void tiny_pointnet_seg_weights_for_cost(const bpc::testing::ScratchDir& dir) {
 // Not a correctness check: the per-row cost of each metric on 2048-point
 // clouds with the full-size classifier.
 TEST_F(TinyClassifier, ReportsPerRowCostOn2048PointClouds) {
-  Coords a = random_cloud(2048, 21), b = random_cloud(2048, 22);
+  Coords a = gaussian_cloud(2048, 21), b = gaussian_cloud(2048, 22);
   auto time = [](const char* what, int reps, auto&& f) {
     auto t0 = std::chrono::steady_clock::now();
     for (int i = 0; i < reps; ++i) f();
@@ -168,7 +168,7 @@ TEST_F(TinyClassifier, ReportsPerRowCostOn2048PointClouds) {
   std::vector<uint8_t> ma(2048, 1), mb(2048, 1);
   for (int i = 0; i < 700; ++i) ma[i] = mb[i] = 0;
   time("l-GD ChangeIt3D: masked chamfer", 20, [&] { volatile double v = masked_chamfer(a, b, ma, mb); (void)v; });
-  time("FPS 4096 -> 2048", 5, [&] { Coords c = random_cloud(4096, 3); volatile auto n = fps_downsample(c).rows(); (void)n; });
+  time("FPS 4096 -> 2048", 5, [&] { Coords c = gaussian_cloud(4096, 3); volatile auto n = fps_downsample(c).rows(); (void)n; });
   time("classifier forward (CD / FPD features)", 10, [&] { volatile float v = clf->classify(a).logits[0]; (void)v; });
   tiny_pointnet_seg_weights_for_cost(*dir);
   auto seg = bpc::segment::load_pointnet(*dir / "seg.safetensors");

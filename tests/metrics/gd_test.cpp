@@ -9,19 +9,13 @@
 #include "blendedpc/core/error.hpp"
 #include "blendedpc/metrics/chamfer.hpp"
 #include "blendedpc/metrics/sampling.hpp"
+#include "metrics_test_util.hpp"
 
 namespace {
 
 using namespace bpc::metrics;
 using bpc::io::Coords;
-
-Coords random_cloud(int n, uint32_t seed, float scale = 0.4f) {
-  std::mt19937 g(seed);
-  std::uniform_real_distribution<float> u(-scale, scale);
-  Coords c(n, 3);
-  for (int i = 0; i < n * 3; ++i) c.data()[i] = u(g);
-  return c;
-}
+using bpc::metrics::test::uniform_cloud;
 
 // Values printed by numpy 1.24 (/usr/bin/python3): np.random.seed(2022); ...
 TEST(NumpyRandomState, ChoiceWithoutReplacementEqualsNumpy) {
@@ -70,7 +64,7 @@ TEST(Chamfer, TiesTakeTheFirstIndex) {
 
 TEST(Chamfer, VectorisedSearchEqualsTheBruteForceDefinition) {
   for (int n : {1, 7, 9, 100, 333}) {
-    Coords a = random_cloud(n, 3 + n), b = random_cloud(n + 5, 7 + n);
+    Coords a = uniform_cloud(n, 3 + n), b = uniform_cloud(n + 5, 7 + n);
     // quantise to force exact ties
     for (int i = 0; i < a.size(); ++i) a.data()[i] = std::round(a.data()[i] * 20) / 20;
     for (int i = 0; i < b.size(); ++i) b.data()[i] = std::round(b.data()[i] * 20) / 20;
@@ -95,14 +89,14 @@ TEST(Chamfer, VectorisedSearchEqualsTheBruteForceDefinition) {
 }
 
 TEST(Chamfer, IdenticalCloudsGiveZeroAndOrderDoesNotMatter) {
-  Coords a = random_cloud(300, 1);
+  Coords a = uniform_cloud(300, 1);
   EXPECT_EQ(chamfer_distance(a, a), 0.0f);
-  Coords b = random_cloud(250, 2);
+  Coords b = uniform_cloud(250, 2);
   EXPECT_FLOAT_EQ(chamfer_distance(a, b), chamfer_distance(b, a));
 }
 
 TEST(MaskedChamfer, EqualsTheChamferOfTheWhitePointsAlone) {
-  Coords a = random_cloud(400, 5), b = random_cloud(380, 6);
+  Coords a = uniform_cloud(400, 5), b = uniform_cloud(380, 6);
   std::vector<uint8_t> ma(400), mb(380);
   std::vector<int> ia, ib;
   for (int i = 0; i < 400; ++i) if ((ma[i] = a(i, 1) > -0.1f)) ia.push_back(i);
@@ -122,9 +116,9 @@ TEST(GdScore, MeanAndThreeDecimalRounding) {
 }
 
 TEST(FpsDownsample, KeepsSmallCloudsAndReducesLargeOnes) {
-  Coords a = random_cloud(3000, 9);
+  Coords a = uniform_cloud(3000, 9);
   EXPECT_EQ(fps_downsample(a, 2048).rows(), 2048);
-  Coords s = random_cloud(100, 9);
+  Coords s = uniform_cloud(100, 9);
   EXPECT_EQ(fps_downsample(s, 2048), s);
   auto idx = fps_downsample_indices(a, 2048, 0);
   std::sort(idx.begin(), idx.end());

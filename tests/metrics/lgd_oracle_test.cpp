@@ -136,7 +136,9 @@ TEST(LgdOracle, PartPredictorInputAndLabelsFollowChangeIt3dsPath) {
   const auto seg_model = bpc::testing::fixtures_dir() / "pointnet_seg" / "model.safetensors";
   if (!std::filesystem::exists(seg_model)) GTEST_SKIP() << "not present: " << seg_model;
   auto f = SafeTensorsFile::open(metrics_dir() / "cases.safetensors");
-  auto net = bpc::segment::load_pointnet(seg_model, {.require_kind = false, .expected_category = {}});
+  bpc::model::PointNetLoadOptions opts;
+  opts.require_kind = false;
+  auto net = bpc::segment::load_pointnet(seg_model, opts);
   auto src = f->ints("lgd.predictor_src");
   auto lp = f->floats("lgd.predictor_log_probs");
   const int64_t n = f->info("lgd.predictor_input").shape.at(1);

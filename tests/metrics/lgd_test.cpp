@@ -11,20 +11,15 @@
 #include "blendedpc/model/pointnet.hpp"
 #include "blendedpc/segment/segment.hpp"
 #include "blendedpc/synth/pointnet.hpp"
+#include "metrics_test_util.hpp"
 #include "testing/testing.hpp"
 
 namespace {
 
 using namespace bpc::metrics;
 using bpc::io::Coords;
+using bpc::metrics::test::uniform_cloud;
 
-Coords random_cloud(int n, uint32_t seed) {
-  std::mt19937 g(seed);
-  std::uniform_real_distribution<float> u(-0.4f, 0.4f);
-  Coords c(n, 3);
-  for (int i = 0; i < n * 3; ++i) c.data()[i] = u(g);
-  return c;
-}
 // chair labels by height: leg 2 below, seat 1, back 0 above
 std::vector<int> height_labels(const Coords& c, bool with_legs = true) {
   std::vector<int> l(c.rows());
@@ -34,8 +29,8 @@ std::vector<int> height_labels(const Coords& c, bool with_legs = true) {
 
 LgdPair pair(uint32_t seed, const std::string& sentence, bool legs_a = true, bool legs_b = true) {
   LgdPair p;
-  p.a = random_cloud(200, seed);
-  p.b = random_cloud(220, seed + 1);
+  p.a = uniform_cloud(200, seed);
+  p.b = uniform_cloud(220, seed + 1);
   p.parts_a = height_labels(p.a, legs_a);
   p.parts_b = height_labels(p.b, legs_b);
   p.sentence = sentence;
@@ -108,7 +103,7 @@ TEST(PaperLgd, SegmentsBothCloudsAndIsZeroForAnUnchangedShape) {
   bpc::testing::ScratchDir dir("metrics_lgd");
   w.write(dir / "seg.safetensors");
   auto seg = bpc::segment::load_pointnet(dir / "seg.safetensors");
-  Coords c = random_cloud(512, 11);
+  Coords c = uniform_cloud(512, 11);
   auto r = paper_lgd(seg, "chair", {2}, c, c);
   EXPECT_EQ(r.labels_source, r.labels_edited);
   EXPECT_EQ(r.labels_source.size(), 512u);

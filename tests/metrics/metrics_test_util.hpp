@@ -7,6 +7,7 @@
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -79,6 +80,15 @@ void expect_abs(const std::string& label, const A& got, const B& ref, double tol
   std::printf("[ parity ] %-40s max|d| = %.3e  (bound %.1e, max|ref| %.3g, n = %zu)\n", label.c_str(), worst, tol,
               max_ref, ref.size());
   EXPECT_LE(worst, tol) << label << ": worst at " << at;
+}
+
+// n points drawn uniformly from [-scale, scale]^3 by std::mt19937(seed).
+inline io::Coords uniform_cloud(int n, uint32_t seed, float scale = 0.4f) {
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<float> u(-scale, scale);
+  io::Coords c(n, 3);
+  for (int i = 0; i < n * 3; ++i) c.data()[i] = u(g);
+  return c;
 }
 
 }  // namespace bpc::metrics::test

@@ -15,18 +15,14 @@
 #include "blendedpc/nn/attention.hpp"
 #include "blendedpc/nn/kernel_path.hpp"
 #include "blendedpc/nn/ops.hpp"
+#include "testing/testing.hpp"
 
 using namespace bpc::nn;
 
+using bpc::testing::randv;
+
 namespace {
 
-std::vector<float> randv(size_t n, uint32_t seed, float scale = 1.f) {
-  std::mt19937 g(seed);
-  std::normal_distribution<float> d(0.f, scale);
-  std::vector<float> v(n);
-  for (auto& x : v) x = d(g);
-  return v;
-}
 
 // Sets a path (and, for avx2, whose products) for one test, then the ones in
 // effect before.

@@ -14,14 +14,9 @@
 
 using namespace bpc::nn;
 
+using bpc::testing::randv;
+
 namespace {
-std::vector<float> randv(size_t n, uint32_t seed, float scale = 1.f) {
-  std::mt19937 g(seed);
-  std::normal_distribution<float> d(0.f, scale);
-  std::vector<float> v(n);
-  for (auto& x : v) x = d(g);
-  return v;
-}
 
 // Reference attention in double, straight from the definition.
 std::vector<float> naive_attention(const AttentionSpec& sp, const std::vector<float>& qkv, int t,

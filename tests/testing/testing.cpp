@@ -13,6 +13,14 @@ static fs::path env_or(const char* var, const char* fallback) {
   return fs::path(v && *v ? v : fallback);
 }
 
+std::vector<float> randv(size_t n, uint32_t seed, float scale) {
+  std::mt19937 g(seed);
+  std::normal_distribution<float> d(0.f, scale);
+  std::vector<float> v(n);
+  for (auto& x : v) x = d(g);
+  return v;
+}
+
 fs::path fixtures_dir() { return env_or("BLENDEDPC_FIXTURES", BLENDEDPC_DEFAULT_FIXTURES); }
 fs::path realdata_dir() { return env_or("BLENDEDPC_REALDATA", BLENDEDPC_DEFAULT_REALDATA); }
 fs::path source_dir() { return fs::path(BLENDEDPC_SOURCE_DIR); }

@@ -3,8 +3,10 @@
 // tolerance checks that print the achieved error, scratch directories.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace bpc::testing {
 
@@ -12,6 +14,8 @@ namespace bpc::testing {
 std::filesystem::path fixtures_dir();
 // $BLENDEDPC_REALDATA, else ../shared/realdata beside the source tree.
 std::filesystem::path realdata_dir();
+// The ShapeTalk CSVs of the real data: realdata_dir()/shapetalk_restricted/csv.
+inline std::filesystem::path shapetalk_csv_dir() { return realdata_dir() / "shapetalk_restricted/csv"; }
 std::filesystem::path source_dir();
 // The built CLI ($BLENDEDPC_BIN overrides).
 std::filesystem::path blendedpc_bin();
@@ -30,6 +34,13 @@ class ScratchDir {
 
 // Runs a shell command, returns its exit status; stdout+stderr captured into *output.
 int run_command(const std::string& cmd, std::string* output = nullptr);
+
+// True when `s` contains `what`.
+inline bool contains(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+
+// n values drawn from N(0, scale^2) by std::mt19937(seed): test inputs, the same on every platform
+// that has the same standard library.
+std::vector<float> randv(size_t n, uint32_t seed, float scale = 1.f);
 
 struct ErrorStats {
   double max_abs = 0;     // max |a - b|

@@ -11,8 +11,11 @@
 #include "blendedpc/weights/safetensors.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
+#include "weights_test_util.hpp"
 
 using namespace bpc::weights;
+using bpc::weights::test::open_error;
+using bpc::testing::contains;
 namespace fs = std::filesystem;
 
 namespace {
@@ -24,11 +27,6 @@ void write_st(const fs::path& p, const std::string& header, const std::string& d
   f << header << data;
 }
 
-std::string open_error(const fs::path& p) {
-  return bpc::testing::error_message([&] { SafeTensorsFile::open(p); });
-}
-
-bool contains(const std::string& s, const std::string& w) { return s.find(w) != std::string::npos; }
 
 std::string nest(size_t n) { return std::string(n, '[') + std::string(n, ']'); }
 

@@ -9,8 +9,10 @@
 #include "blendedpc/core/fileutil.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
+#include "weights_test_util.hpp"
 
 using namespace bpc::weights;
+using bpc::weights::test::open_error;
 namespace fs = std::filesystem;
 
 namespace {
@@ -22,10 +24,6 @@ void write_raw(const fs::path& p, const std::string& header, const std::vector<u
   for (int i = 0; i < 8; ++i) f.put(char(n >> (8 * i)));
   f.write(header.data(), std::streamsize(header.size()));
   f.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size()));
-}
-
-std::string open_error(const fs::path& p) {
-  return bpc::testing::error_message([&] { SafeTensorsFile::open(p); });
 }
 
 }  // namespace
