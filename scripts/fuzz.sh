@@ -73,7 +73,8 @@ for t in "${targets[@]}"; do
   limit=(-max_total_time="$seconds")
   [ -n "$runs" ] && limit=(-runs="$runs")
   log="$dir/fuzz-$t.log"
-  echo "== fuzz_$t (${runs:+$runs runs}${runs:-$seconds s})"
+  if [ -n "$runs" ]; then budget="$runs runs"; else budget="$seconds s"; fi
+  echo "== fuzz_$t ($budget)"
   if ASAN_OPTIONS="detect_leaks=0:allocator_may_return_null=1" UBSAN_OPTIONS="print_stacktrace=1" \
      "$bin" "${limit[@]}" -rss_limit_mb="${FUZZ_RSS_MB:-2048}" -malloc_limit_mb="${FUZZ_RSS_MB:-2048}" \
        -timeout=10 -print_final_stats=1 -artifact_prefix="$art/" "$work" >"$log" 2>&1; then
