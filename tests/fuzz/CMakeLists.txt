@@ -28,6 +28,10 @@ if(BLENDEDPC_FUZZ)
   target_include_directories(bpc_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/include)
   target_link_libraries(bpc_fuzz_parsers PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen ZLIB::ZLIB OpenSSL::Crypto)
   target_compile_options(bpc_fuzz_parsers PRIVATE ${san} -fsanitize=fuzzer-no-link)
+  # io's readers compile as one unity source, as in the normal build (the others alone):
+  # the clang build is part of `ctest -L fuzz`.
+  set_target_properties(bpc_fuzz_parsers PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+  set_source_files_properties(${io_srcs} PROPERTIES UNITY_GROUP io)
   # The targets compiled once; each binary adds the entry point that picks its target.
   add_library(bpc_fuzz_targets OBJECT ${BPC_FUZZ_SOURCES} registry.cpp)
   target_link_libraries(bpc_fuzz_targets PRIVATE bpc_fuzz_parsers)
@@ -53,7 +57,8 @@ gtest_discover_tests(test_fuzz_replay PROPERTIES LABELS "unit\;fuzz-replay" DISC
 # Label fuzz: a short libFuzzer run of each target over its corpus (scripts/fuzz.sh builds
 # the clang tree in <build>/fuzz first; exit 77 = skipped, clang or libFuzzer absent).
 add_test(NAME fuzz.build COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --build-only)
-set_tests_properties(fuzz.build PROPERTIES LABELS "fuzz" SKIP_RETURN_CODE 77 TIMEOUT 3600
+# COST: the clang build (about 120 s here) starts first, not behind every other test.
+set_tests_properties(fuzz.build PROPERTIES LABELS "fuzz" SKIP_RETURN_CODE 77 TIMEOUT 3600 COST 120
                      FIXTURES_SETUP bpc_fuzz_build ENVIRONMENT "FUZZ_BUILD_DIR=${PROJECT_BINARY_DIR}/fuzz")
 foreach(t IN LISTS BPC_FUZZ_TARGETS)
   add_test(NAME fuzz.${t} COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --no-build --seconds 5 ${t})
