@@ -56,7 +56,9 @@ if ! "$cxx" -fsanitize=fuzzer,address,undefined "$probe/p.cpp" -o "$probe/p" >/d
 fi
 
 if [ "$build" = 1 ]; then
-  cmake -S . -B "$dir" -DBLENDEDPC_FUZZ=ON -DBLENDEDPC_BUILD_TESTS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  gen=()  # Ninja for a new tree, where installed (an existing tree keeps its generator)
+  if [ ! -f "$dir/CMakeCache.txt" ] && command -v ninja >/dev/null 2>&1; then gen=(-G Ninja); fi
+  cmake "${gen[@]}" -S . -B "$dir" -DBLENDEDPC_FUZZ=ON -DBLENDEDPC_BUILD_TESTS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_C_COMPILER="$cc" >/dev/null
   cmake --build "$dir" -j "${JOBS:-2}" --target $(printf 'fuzz_%s ' "${targets[@]}")
 fi

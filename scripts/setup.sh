@@ -18,6 +18,8 @@ done
 pkgs=(
   build-essential       # the C++20 compiler and make
   cmake                 # the build
+  ninja-build           # the build tool scripts/test.sh picks: it compiles a library's sources while the
+                        # libraries it needs still link, where make waits (sanitizer tree: 538 -> 386 s)
   pkg-config            # finds OpenBLAS (and blendedpc.pc for consumers)
   libeigen3-dev         # small dense linear algebra, vectorised activations (header-only)
   libcli11-dev          # the command line (header-only)

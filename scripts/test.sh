@@ -13,6 +13,10 @@ scripts/setup.sh
 
 build="${BUILD_DIR:-build}"
 jobs="${JOBS:-$(nproc)}"
+# Ninja, where installed, for a new build tree (an existing tree keeps its generator).
+generator() {  # generator DIR: the -G arguments for configuring DIR
+  if [ ! -f "$1/CMakeCache.txt" ] && command -v ninja >/dev/null 2>&1; then echo "-G Ninja"; fi
+}
 # ccache, where installed, makes a rebuild of unchanged sources free.
 launcher=()
 if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache); fi
@@ -20,8 +24,10 @@ if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCH
 # (scripts/setup.sh --with-pcl); elsewhere the label holds one skipped test.
 pcl=()
 if dpkg -s libpcl-dev >/dev/null 2>&1; then pcl=(-DBLENDEDPC_WITH_PCL=ON); fi
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" "${pcl[@]}" >/dev/null
+cmake $(generator "$build") -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" "${pcl[@]}" >/dev/null
+phase=$SECONDS
 cmake --build "$build" -j "$jobs"
+echo "== build: $((SECONDS - phase)) s"
 
 # The untrusted-input suites run under ASan+UBSan: the IO and weights suites, the fuzz
 # corpus and regression replay, and the bad-input catalogue through the sanitized CLI
@@ -29,7 +35,7 @@ cmake --build "$build" -j "$jobs"
 if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
   san="${build}-sanitize"
   # -O1 -g1: what the sanitizers need for speed and line numbers, at a fraction of -O2 -g's compile time.
-  cmake -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" \
+  cmake $(generator "$san") -S . -B "$san" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDEDPC_BUILD_TESTS=ON "${launcher[@]}" \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
     -DBLENDEDPC_SANITIZE_ADDRESS=ON -DBLENDEDPC_SANITIZE_UNDEFINED=ON >/dev/null
   san_targets=()
@@ -39,7 +45,9 @@ if [ "${BLENDEDPC_SKIP_SANITIZE:-0}" != "1" ]; then
   done
   if [ -f tests/cli/bad_input_catalogue.cpp ]; then san_targets+=(test_cli_catalogue blendedpc make-tiny-weights); fi
   if [ ${#san_targets[@]} -gt 0 ]; then
+    phase=$SECONDS
     cmake --build "$san" -j "$jobs" --target "${san_targets[@]}"
+    echo "== sanitizer build: $((SECONDS - phase)) s"
     for t in "${san_targets[@]}"; do
       case "$t" in blendedpc|make-tiny-weights) continue ;; esac
       exe="$san/tests/$t"
@@ -53,6 +61,8 @@ fi
 
 cd "$build"
 rc=0
+phase=$SECONDS
 ctest --output-on-failure -j "$jobs" --output-junit ctest-junit.xml "$@" || rc=$?
+echo "== ctest: $((SECONDS - phase)) s"
 if [ -f ctest-junit.xml ]; then /usr/bin/python3 "$here/scripts/test-summary.py" ctest-junit.xml || true; fi
 exit "$rc"
