@@ -54,16 +54,9 @@ function(bpc_tests name)
       if(name STREQUAL "cli")
         set(labels "tiny\\;cli")  # the real CLI on tiny generated weights
       endif()
-      # Cross builds list the tests under the emulator when ctest runs, not
-      # at build time (slow there: a timed-out listing deletes the binary).
-      if(CMAKE_CROSSCOMPILING)
-        set(discovery DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 600)
-      else()
-        set(discovery DISCOVERY_TIMEOUT 60)
-      endif()
       gtest_discover_tests(${exe}
         PROPERTIES LABELS "${labels}"
-        ${discovery})
+        ${BPC_GTEST_DISCOVERY})  # tests/CMakeLists.txt: when the tests are listed
     endif()
   endforeach()
 endfunction()

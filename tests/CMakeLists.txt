@@ -1,5 +1,14 @@
 include(GoogleTest)
 
+# How gtest_discover_tests lists a test executable's tests: after the build, or in a cross
+# build when ctest runs, under the emulator (slow there: a listing that times out at build
+# time deletes the binary).
+if(CMAKE_CROSSCOMPILING)
+  set(BPC_GTEST_DISCOVERY DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 600)
+else()
+  set(BPC_GTEST_DISCOVERY DISCOVERY_TIMEOUT 60)
+endif()
+
 # Test code compiles at -O1: the work it checks runs in the libraries (-O3), and -O1 takes
 # about a third off each test file's compile (g++ 12, io/formats_test.cpp: 8.3 -> 5.4 CPU-s).
 add_compile_options($<$<CONFIG:Release>:-O1>)
@@ -58,7 +67,7 @@ add_executable(test_cli_catalogue cli/bad_input_catalogue.cpp)
 target_link_libraries(test_cli_catalogue PRIVATE bpc_weights bpc_core bpc_testing ZLIB::ZLIB GTest::gtest GTest::gtest_main)
 add_dependencies(test_cli_catalogue blendedpc make-tiny-weights)
 target_compile_definitions(test_cli_catalogue PRIVATE BLENDEDPC_TEST_BINARY_DIR="${PROJECT_BINARY_DIR}")
-gtest_discover_tests(test_cli_catalogue PROPERTIES LABELS "tiny\\;cli" DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_cli_catalogue PROPERTIES LABELS "tiny\\;cli" ${BPC_GTEST_DISCOVERY})
 
 # Fuzz targets replayed over their corpus and regression inputs (label fuzz-replay), and
 # short libFuzzer runs (label fuzz).

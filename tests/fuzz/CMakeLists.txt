@@ -52,7 +52,7 @@ target_link_libraries(test_fuzz_replay PRIVATE bpc_io bpc_weights bpc_text bpc_s
                       GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_fuzz_replay PRIVATE BPC_FUZZ_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
                            BPC_FUZZ_TARGET_LIST="${bpc_fuzz_target_list}")
-gtest_discover_tests(test_fuzz_replay PROPERTIES LABELS "unit\;fuzz-replay" DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_fuzz_replay PROPERTIES LABELS "unit\;fuzz-replay" ${BPC_GTEST_DISCOVERY})
 
 # Label fuzz: a short libFuzzer run of each target over its corpus (scripts/fuzz.sh builds
 # the clang tree in <build>/fuzz first; exit 77 = skipped, clang or libFuzzer absent).

@@ -8,4 +8,4 @@ target_include_directories(test_pcl SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(test_pcl PRIVATE ${PCL_DEFINITIONS}
                            BLENDEDPC_PCL_TEST_SCRATCH="${CMAKE_CURRENT_BINARY_DIR}/test-scratch")
 target_link_libraries(test_pcl PRIVATE bpc_api ${PCL_LIBRARIES} GTest::gtest GTest::gtest_main)
-gtest_discover_tests(test_pcl PROPERTIES LABELS "pcl" DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_pcl PROPERTIES LABELS "pcl" ${BPC_GTEST_DISCOVERY})
