@@ -55,8 +55,10 @@ arm64() {
     ${CCACHE:+-DCMAKE_CXX_COMPILER_LAUNCHER=ccache}
   nice cmake --build build-arm64 -j "$jobs"
   file build-arm64/tools/blendedpc/blendedpc* | grep -q 'ARM aarch64' || { echo "not an arm64 binary" >&2; exit 1; }
-  qemu-aarch64 -L /usr/aarch64-linux-gnu build-arm64/tools/blendedpc/blendedpc-aarch64 --version
-  run_ctest build-arm64
+  # OpenBLAS's idle threads spin under qemu-user (on 2 host cores `--version` did not end in
+  # 10 minutes); one BLAS thread. Our own threads (--threads) are unaffected.
+  OPENBLAS_NUM_THREADS=1 qemu-aarch64 -L /usr/aarch64-linux-gnu build-arm64/tools/blendedpc/blendedpc-aarch64 --version
+  run_ctest build-arm64 OPENBLAS_NUM_THREADS=1
 }
 
 baseline() {
