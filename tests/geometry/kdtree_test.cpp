@@ -7,19 +7,13 @@
 #include <random>
 
 #include "blendedpc/geometry/coords.hpp"
+#include "geometry/geometry_test_util.hpp"
+
+using bpc::geometry::test::random_points;
 
 namespace {
 
 using Points = bpc::geometry::Coords;
-
-Points random_points(int n, uint64_t seed, float sigma = 0.3f) {
-  std::mt19937_64 g(seed);
-  std::normal_distribution<float> d(0.0f, sigma);
-  Points p(n, 3);
-  for (int i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) p(i, c) = d(g);
-  return p;
-}
 
 TEST(KdTree, NearestMatchesBruteForceIncludingDuplicatesAndTies) {
   Points pts = random_points(5000, 7);

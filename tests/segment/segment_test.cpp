@@ -12,6 +12,7 @@
 #include "blendedpc/geometry/fps.hpp"
 #include "blendedpc/io/npy.hpp"
 #include "blendedpc/synth/pointnet.hpp"
+#include "geometry/geometry_test_util.hpp"
 #include "testing/errors.hpp"
 #include "testing/testing.hpp"
 
@@ -21,16 +22,9 @@ using namespace bpc::synth;
 using bpc::testing::error_message;
 namespace fs = std::filesystem;
 
-namespace {
+using bpc::geometry::test::random_points;
 
-Points random_points(int n, uint64_t seed, float sigma = 0.3f) {
-  std::mt19937_64 g(seed);
-  std::normal_distribution<float> d(0.0f, sigma);
-  Points p(n, 3);
-  for (int i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) p(i, c) = d(g);
-  return p;
-}
+namespace {
 
 TEST(SegmentFrames, PointEToShapeTalkNegatesXThenTakesColumns120) {
   Points p(1, 3);
