@@ -28,6 +28,7 @@ namespace bpc::nn {
 constexpr int kGemmRowChunk = 256;
 
 extern "C" char* openblas_get_corename(void);
+extern "C" void openblas_set_num_threads(int);
 
 namespace {
 std::atomic<Precision> g_precision{Precision::F32};
@@ -78,6 +79,13 @@ void gemm(bool trans_a, bool trans_b, int m, int n, int k, float alpha, const fl
     kern->gemm({trans_a, trans_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc});
     return;
   }
+  // OpenBLAS single-threaded inside our row chunks, also where nothing called
+  // set_num_threads (a program or test using the library directly): its own
+  // pool would change the rounding with the thread count, and its idle workers
+  // yield in a loop beside our OpenMP threads (an oracle replay on 2 cores: 74 s
+  // with the pool, 22 s without).
+  static const bool blas_single = (openblas_set_num_threads(1), true);
+  (void)blas_single;
   const int chunks = (m + kGemmRowChunk - 1) / kGemmRowChunk;
   auto piece = [&](int ci) {
     const int r0 = ci * kGemmRowChunk, mr = std::min(kGemmRowChunk, m - r0);
