@@ -173,8 +173,3 @@ double SdfModel::predict_flops(int m, int n) const {
 }
 
 }  // namespace bpc::model
-
-
-namespace bpc::model {
-
-}  // namespace bpc::model

@@ -42,10 +42,10 @@ struct Operands {
   int ldkv;
 };
 
-// Scores [nb, nk] of queries qrow.. : + per-key log weights, causal mask.
-void bias_and_mask(float* s, int nb, int nk, int qrow, const float* key_log_weight, bool causal) {
+// Scores [nb, nk] (row stride ld) of queries qrow.. : + per-key log weights, causal mask.
+void bias_and_mask(float* s, int nb, int nk, int ld, int qrow, const float* key_log_weight, bool causal) {
   for (int r = 0; r < nb; ++r) {
-    float* sr = s + size_t(r) * nk;
+    float* sr = s + size_t(r) * ld;
     if (key_log_weight)
       for (int j = 0; j < nk; ++j) sr[j] += key_log_weight[j];
     if (causal)
@@ -65,7 +65,11 @@ void attention_packed(const detail::Fp32Kernels& kern, const AttentionSpec& spec
   const float* qkv = op.kv;
   const float scale = 1.f / std::sqrt(float(dh));
   const int block = std::min(kern.query_block, std::max(tq, 1));
-  scratch.reserve(block, t);
+  // Scores row stride: rows a multiple of 4 KiB apart share L1 sets, and the value
+  // product reads six score rows at once. Padded by 16 floats for such key counts; with
+  // 4096 keys (the SDF decoder) the grid took 15-20 % less time on a Zen 3 (avx2).
+  const int ls = t % 1024 == 0 ? t + 16 : t;
+  scratch.reserve(block, ls);
   const bool bf16 = precision() == Precision::BF16;
   // per head: packed K then packed V, in floats (bf16: two elements a float)
   const size_t kfl = bf16 ? (bf16_packed_elems(t, dh) + 1) / 2 : kern.packed_b_floats(t, dh);
@@ -102,17 +106,17 @@ void attention_packed(const detail::Fp32Kernels& kern, const AttentionSpec& spec
     const uint16_t* kh = reinterpret_cast<const uint16_t*>(packed + per_head * h);
     const uint16_t* vh = reinterpret_cast<const uint16_t*>(packed + per_head * h + kfl);
     if (bf16)
-      bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, kh, 0.f, s, nk);
+      bf16_gemm_prepacked(nb, nk, dh, t, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, kh, 0.f, s, ls);
     else
-      kern.gemm_prepacked(nb, nk, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, kb, 0.f, s, nk);
+      kern.gemm_prepacked(nb, nk, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, kb, 0.f, s, ls);
     // the log weights are added inside the exp pass (one pass fewer over the scores) unless masked
-    if (spec.causal) bias_and_mask(s, nb, nk, qrow, key_log_weight, true);
-    kern.exp_rows_unnormalised(s, nb, nk, nk, sums, spec.causal ? nullptr : key_log_weight);
+    if (spec.causal) bias_and_mask(s, nb, nk, ls, qrow, key_log_weight, true);
+    kern.exp_rows_unnormalised(s, nb, nk, ls, sums, spec.causal ? nullptr : key_log_weight);
     float* o = out + size_t(b0) * ldo + h * dh;
     if (bf16)
-      bf16_gemm_prepacked(nb, dh, nk, dh, t, 1.f, s, nk, vh, 0.f, o, ldo);
+      bf16_gemm_prepacked(nb, dh, nk, dh, t, 1.f, s, ls, vh, 0.f, o, ldo);
     else
-      kern.gemm_prepacked(nb, dh, nk, 1.f, s, nk, vb, 0.f, o, ldo);
+      kern.gemm_prepacked(nb, dh, nk, 1.f, s, ls, vb, 0.f, o, ldo);
     for (int r = 0; r < nb; ++r) {
       const float inv = 1.f / sums[r];
       float* orow = o + size_t(r) * ldo;
@@ -169,7 +173,7 @@ void attention_impl(const AttentionSpec& spec, const Operands& op, int t, float*
     // Causal: queries qrow..qrow+nb-1 see keys < qrow+nb at most.
     const int nk = spec.causal ? std::min(t, qrow + nb) : t;
     gemm(false, true, nb, nk, dh, scale, op.q + size_t(qrow) * ldq + qo, ldq, qkv + ko, ld, 0.f, s, nk);
-    bias_and_mask(s, nb, nk, qrow, key_log_weight, spec.causal);
+    bias_and_mask(s, nb, nk, nk, qrow, key_log_weight, spec.causal);
     softmax_rows(s, nb, nk);
     gemm(false, false, nb, dh, nk, 1.f, s, nk, qkv + vo, ld, 0.f, out + size_t(b0) * ldo + h * dh, ldo);
   };

@@ -289,7 +289,9 @@ void gemm_all(const Gemm& g) {
 }  // namespace
 
 const Fp32Kernels& avx2_kernels() {
-  static const Fp32Kernels k{"avx2", 48, &packed_floats, &pack_all, &prepacked, &exp_rows, &gemm_all};
+  // 24 query rows: a scores block of 4096 keys is 390 KiB, inside a Zen 3 core's 512 KiB L2
+  // (48 rows measured 3-12 % slower on the SDF grid there).
+  static const Fp32Kernels k{"avx2", 24, &packed_floats, &pack_all, &prepacked, &exp_rows, &gemm_all};
   return k;
 }
 
