@@ -9,7 +9,11 @@
 #             kernel path is exercised (tests/nn/kernel_paths_test.cpp forces
 #             every path the CPU has in any build).
 # usage: scripts/test-arm64.sh [arm64|baseline|all] (default all)
-# Environment: JOBS (default 2), BLENDEDPC_FIXTURES, CTEST_REGEX (extra -R filter).
+# Environment: JOBS (default 2), BLENDEDPC_FIXTURES, CTEST_REGEX (extra -R filter),
+#              CTEST_EXCLUDE (extra -E filter). Under qemu-user a test runs about
+#              40x slower than natively (measured on a 2-core Zen 3): the three labels
+#              take about 2650 CPU-s natively with the portable kernels, over a day
+#              emulated on 2 cores; CTEST_EXCLUDE leaves out the heaviest.
 # Installs what it needs (root or sudo): the cross compiler, qemu-user and the
 # :arm64 -dev packages. Build trees: build-arm64/, build-baseline/.
 set -euo pipefail
@@ -38,7 +42,8 @@ apt_install() {
 run_ctest() {  # build dir, then extra env
   local dir="$1"; shift
   local extra=()
-  [ -n "${CTEST_REGEX:-}" ] && extra=(-R "$CTEST_REGEX")
+  [ -n "${CTEST_REGEX:-}" ] && extra+=(-R "$CTEST_REGEX")
+  [ -n "${CTEST_EXCLUDE:-}" ] && extra+=(-E "$CTEST_EXCLUDE")
   env "$@" ctest --test-dir "$dir" -L "$labels" --output-on-failure --timeout 3000 -j "$jobs" "${extra[@]}"
 }
 
@@ -48,6 +53,7 @@ arm64() {
     $SUDO apt-get update -qq
   fi
   apt_install g++-aarch64-linux-gnu qemu-user \
+    libc6:arm64 libstdc++6:arm64 libgomp1:arm64 \
     libopenblas-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64 libgtest-dev:arm64 libssl-dev:arm64 liblzf-dev:arm64 \
     libeigen3-dev nlohmann-json3-dev libcli11-dev
   cmake -S . -B build-arm64 -DCMAKE_BUILD_TYPE=Release -DBLENDEDPC_BUILD_TESTS=ON \
@@ -55,10 +61,8 @@ arm64() {
     ${CCACHE:+-DCMAKE_CXX_COMPILER_LAUNCHER=ccache}
   nice cmake --build build-arm64 -j "$jobs"
   file build-arm64/tools/blendedpc/blendedpc* | grep -q 'ARM aarch64' || { echo "not an arm64 binary" >&2; exit 1; }
-  # OpenBLAS's idle threads spin under qemu-user (on 2 host cores `--version` did not end in
-  # 10 minutes); one BLAS thread. Our own threads (--threads) are unaffected.
-  OPENBLAS_NUM_THREADS=1 qemu-aarch64 -L /usr/aarch64-linux-gnu build-arm64/tools/blendedpc/blendedpc-aarch64 --version
-  run_ctest build-arm64 OPENBLAS_NUM_THREADS=1
+  build-arm64/tools/blendedpc/blendedpc --version  # the wrapper: qemu-aarch64 (see the toolchain file)
+  run_ctest build-arm64
 }
 
 baseline() {

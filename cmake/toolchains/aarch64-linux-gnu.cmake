@@ -12,4 +12,9 @@ set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
 set(CMAKE_LIBRARY_ARCHITECTURE aarch64-linux-gnu)
 set(ENV{PKG_CONFIG_LIBDIR} "/usr/lib/aarch64-linux-gnu/pkgconfig:/usr/share/pkgconfig")
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
-set(CMAKE_CROSSCOMPILING_EMULATOR qemu-aarch64;-L;/usr/aarch64-linux-gnu CACHE STRING "Runs arm64 executables")
+# qemu-aarch64 runs them with the arm64 loader and libraries of multiarch
+# (libc6:arm64, libstdc++6:arm64, libgomp1:arm64), not with -L
+# /usr/aarch64-linux-gnu: that is the cross toolchain's libc, of another
+# version than the libc6:arm64 the -dev packages bring, and a program mixing
+# the two loops forever in its first pthread_create.
+set(CMAKE_CROSSCOMPILING_EMULATOR qemu-aarch64)
