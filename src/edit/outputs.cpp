@@ -74,15 +74,10 @@ geometry::Mesh edit_mesh(EditSession& session, const std::vector<float>& chw, in
     throw InputError("--mesh", "the SDF model's context is " + std::to_string(n_ctx) + " points; the edit has " +
                                    std::to_string(total) + " (an upsampler makes more)");
   io::PointCloud pc = output_to_point_cloud(chw, total, true);
-  std::vector<int> idx(static_cast<size_t>(total), 0);
-  for (int i = 0; i < total; ++i) idx[size_t(i)] = i;
-  if (total > n_ctx) idx = geometry::farthest_point_sample(pc.coords, n_ctx, 0);
-  std::vector<float> xyz(size_t(3) * n_ctx), rgb(size_t(3) * n_ctx);
-  for (int i = 0; i < n_ctx; ++i)
-    for (int c = 0; c < 3; ++c) {
-      xyz[size_t(c) * n_ctx + i] = pc.coords(idx[size_t(i)], c);
-      rgb[size_t(i) * 3 + c] = pc.rgb(idx[size_t(i)], c);
-    }
+  if (total > n_ctx) pc = io::subsample(pc, geometry::farthest_point_sample(pc.coords, n_ctx, 0));
+  std::vector<float> xyz(size_t(3) * n_ctx);
+  channels_first(pc.coords, xyz.data());
+  const std::vector<float> rgb(pc.rgb.data(), pc.rgb.data() + pc.rgb.size());  // [n_ctx, 3] row-major
   model::SdfGridOptions g;
   g.grid_size = opt.mesh_grid;
   g.progress = opt.progress;

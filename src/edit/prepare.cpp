@@ -71,9 +71,14 @@ Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_poin
     p.model_indices[size_t(i)] = p.fps_indices[size_t(p.model_in_fps[size_t(i)])];
   }
   p.full_guidance.assign(size_t(6) * n_points, 0.f);  // RGB 0: encode() of a colourless cloud
-  for (int i = 0; i < n_points; ++i)
-    for (int k = 0; k < 3; ++k) p.full_guidance[size_t(k) * n_points + i] = p.model_coords(i, k);
+  channels_first(p.model_coords, p.full_guidance.data());
   return p;
+}
+
+void channels_first(const io::Coords& coords, float* dst) {
+  const Eigen::Index n = coords.rows();
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) dst[size_t(c) * size_t(n) + size_t(i)] = coords(i, c);
 }
 
 SdfContext sdf_context(const io::PointCloud& cloud, InputFrame frame, int n_ctx, const std::string& subject) {
@@ -83,12 +88,10 @@ SdfContext sdf_context(const io::PointCloud& cloud, InputFrame frame, int n_ctx,
   SdfContext s;
   s.prep = prepare_input(cloud, frame, n_ctx, 0, 0);
   s.xyz.resize(size_t(3) * n_ctx);
-  for (int i = 0; i < n_ctx; ++i)
-    for (int c = 0; c < 3; ++c) s.xyz[size_t(c) * n_ctx + i] = s.prep.model_coords(i, c);
+  channels_first(s.prep.model_coords, s.xyz.data());
   if (cloud.has_rgb()) {
-    s.rgb.resize(size_t(3) * n_ctx);
-    for (int i = 0; i < n_ctx; ++i)
-      for (int c = 0; c < 3; ++c) s.rgb[size_t(i) * 3 + c] = cloud.rgb(s.prep.model_indices[size_t(i)], c);
+    const io::Colors rgb = cloud.rgb(s.prep.model_indices, Eigen::all);  // [n_ctx, 3] row-major
+    s.rgb.assign(rgb.data(), rgb.data() + rgb.size());
   }
   return s;
 }

@@ -44,6 +44,9 @@ struct Prepared {
 Prepared prepare_input(const io::PointCloud& cloud, InputFrame frame, int n_points, int64_t start_first,
                        int64_t start_second, const geometry::Normalization* fixed = nullptr);
 
+// Coordinates [n, 3] as the networks' channels-first [3, n] (x row, y row, z row) at dst.
+void channels_first(const io::Coords& coords, float* dst);
+
 // The SDF model's context from a cloud (`blendedpc mesh`, the API's mesh): the input prepared as
 // for an edit with FPS to n_ctx points, as model::mesh_from_cloud takes them (xyz [3, n_ctx];
 // rgb [n_ctx, 3], empty when the cloud has none). Too few points is an InputError on `subject`.
