@@ -11,6 +11,35 @@
 
 namespace bpc::geometry {
 
+namespace {
+
+// The fused multiply-adds need the FMA instruction to be inlined: without it (the x86-64
+// baseline) std::fma is a libm call, and the libm calls here were 20 % of an eval row's time.
+// Either clone rounds the same (a fused multiply-add is exact before its one rounding).
+#if defined(__x86_64__)
+#define BPC_FMA_CLONES __attribute__((target_clones("fma", "default")))
+#else
+#define BPC_FMA_CLONES
+#endif
+
+// cur[j] = (first ? d : min(cur[j], d)), d the squared distance of point j to point idx
+// computed as upstream's sum of squares minus twice the dot product. The clouds are finite
+// (io::validate), so the plain comparison gives np.minimum's value.
+BPC_FMA_CLONES void update_distances(const float* p, const float* sq, float* cur, int64_t n, int64_t idx,
+                                     bool first) {
+  const float xi = p[3 * idx], yi = p[3 * idx + 1], zi = p[3 * idx + 2];
+  const float sqi = sq[idx];
+  for (int64_t j = 0; j < n; ++j) {
+    // coords @ coords[idx] as the BLAS kernel rounds it
+    const float dot = std::fma(p[3 * j + 2], zi, std::fma(p[3 * j + 1], yi, p[3 * j] * xi));
+    const float sum = sq[j] + sqi;
+    const float d = sum - 2.0f * dot;
+    cur[j] = first || d < cur[j] ? d : cur[j];
+  }
+}
+
+}  // namespace
+
 std::vector<int> farthest_point_sample(const Coords& coords, int k, int64_t start_index) {
   const int64_t n = coords.rows();
   if (k < 0) throw InputError("farthest_point_sample", "k must be >= 0, got " + std::to_string(k));
@@ -33,17 +62,7 @@ std::vector<int> farthest_point_sample(const Coords& coords, int k, int64_t star
     sq[i] = s + zz;  // np.sum(coords**2, axis=-1)
   }
   std::vector<float> cur(n);
-  auto update = [&](int64_t idx, bool first) {
-    const float xi = p[3 * idx], yi = p[3 * idx + 1], zi = p[3 * idx + 2];
-    const float sqi = sq[idx];
-    for (int64_t j = 0; j < n; ++j) {
-      // coords @ coords[idx] as the BLAS kernel rounds it
-      const float dot = std::fma(p[3 * j + 2], zi, std::fma(p[3 * j + 1], yi, p[3 * j] * xi));
-      const float sum = sq[j] + sqi;
-      const float d = sum - 2.0f * dot;
-      cur[j] = first ? d : std::fmin(cur[j], d);
-    }
-  };
+  auto update = [&](int64_t idx, bool first) { update_distances(p, sq.data(), cur.data(), n, idx, first); };
   indices.resize(k);
   indices[0] = int(start_index);
   update(start_index, true);

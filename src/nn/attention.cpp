@@ -67,7 +67,7 @@ void attention_packed(const detail::Fp32Kernels& kern, const AttentionSpec& spec
   const int block = std::min(kern.query_block, std::max(tq, 1));
   // Scores row stride: rows a multiple of 4 KiB apart share L1 sets, and the value
   // product reads six score rows at once. Padded by 16 floats for such key counts; with
-  // 4096 keys (the SDF decoder) the grid took 15-20 % less time on a Zen 3 (avx2).
+  // 4096 keys (the SDF decoder) the grid took 7-18 % less time on a Zen 3 (avx2).
   const int ls = t % 1024 == 0 ? t + 16 : t;
   scratch.reserve(block, ls);
   const bool bf16 = precision() == Precision::BF16;
