@@ -10,9 +10,9 @@
 #             every path the CPU has in any build).
 # usage: scripts/test-arm64.sh [arm64|baseline|all] (default all)
 # Environment: JOBS (default 2), BLENDEDPC_FIXTURES, CTEST_REGEX (extra -R filter),
-#              CTEST_EXCLUDE (extra -E filter). Under qemu-user a test runs about
-#              40x slower than natively (measured on a 2-core Zen 3): the three labels
-#              take about 2650 CPU-s natively with the portable kernels, over a day
+#              CTEST_EXCLUDE (extra -E filter). Under qemu-user a test runs 13-40x
+#              slower than natively (measured on a 2-core Zen 3): the three labels
+#              take about 2650 CPU-s natively with the portable kernels, 4-14 hours
 #              emulated on 2 cores; CTEST_EXCLUDE leaves out the heaviest.
 # Installs what it needs (root or sudo): the cross compiler, qemu-user and the
 # :arm64 -dev packages. Build trees: build-arm64/, build-baseline/.
