@@ -47,7 +47,7 @@ function(bpc_tests name)
       # tests/cli runs the real executable: build it first.
       if(name STREQUAL "cli")
         add_dependencies(${exe} blendedpc make-tiny-weights)
-        target_link_libraries(${exe} PRIVATE bpc_io bpc_render bpc_core)  # to read what the CLI wrote
+        target_link_libraries(${exe} PRIVATE bpc_io bpc_render bpc_nn bpc_core)  # to read what the CLI wrote; nn: its precision rule
         target_compile_definitions(${exe} PRIVATE BLENDEDPC_TEST_BINARY_DIR="${PROJECT_BINARY_DIR}")
       endif()
       set(labels "${kind}\\;${name}")

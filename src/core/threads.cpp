@@ -4,8 +4,6 @@
 
 #include <thread>
 
-extern "C" void openblas_set_num_threads(int);
-
 namespace bpc {
 namespace {
 int g_threads = 0;
@@ -15,11 +13,8 @@ void set_num_threads(int n) {
   if (n <= 0) n = int(std::thread::hardware_concurrency());
   if (n <= 0) n = 1;
   g_threads = n;
-  // BLAS runs single-threaded inside our own fixed work decomposition
-  // (nn::gemm row chunks, attention (head, query block) tasks), so results do
-  // not depend on the thread count: OpenBLAS's own threading changes kernels
-  // and partitions with the count, and with them the rounding.
-  openblas_set_num_threads(1);
+  // BLAS runs single-threaded inside our own fixed work decomposition (nn::gemm
+  // sets that on its first product), so only OpenMP's count is set here.
   omp_set_num_threads(n);
 }
 

@@ -62,17 +62,16 @@ std::vector<int> farthest_point_sample(const Coords& coords, int k, int64_t star
     sq[i] = s + zz;  // np.sum(coords**2, axis=-1)
   }
   std::vector<float> cur(n);
-  auto update = [&](int64_t idx, bool first) { update_distances(p, sq.data(), cur.data(), n, idx, first); };
   indices.resize(k);
   indices[0] = int(start_index);
-  update(start_index, true);
+  update_distances(p, sq.data(), cur.data(), n, start_index, true);
   for (int i = 1; i < k; ++i) {
     int64_t best = 0;
     float best_v = cur[0];
     for (int64_t j = 1; j < n; ++j)
       if (cur[j] > best_v) { best_v = cur[j]; best = j; }  // np.argmax: first maximum wins
     indices[i] = int(best);
-    update(best, false);
+    update_distances(p, sq.data(), cur.data(), n, best, false);
   }
   return indices;
 }

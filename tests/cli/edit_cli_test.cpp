@@ -2,7 +2,6 @@
 // (label tiny): a real Sweet Home 3D chair mesh and a chair this test builds.
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -10,6 +9,7 @@
 
 #include "blendedpc/core/fileutil.hpp"
 #include "blendedpc/io/read.hpp"
+#include "blendedpc/nn/ops.hpp"
 #include "blendedpc/render/png.hpp"
 #include "testing/testing.hpp"
 #include "cli_helpers.hpp"
@@ -101,15 +101,11 @@ TEST(EditCli, FastProfileSetsItsKnobsAndExplicitFlagsWin) {
   auto meta = nlohmann::json::parse(bpc::read_file_text(dir / "a" / "metadata.json"));
   EXPECT_EQ(meta["upsample_steps"].get<int>(), 32);
   EXPECT_EQ(meta["steps"].get<int>(), 6);
-  // bf16 runs on the avx512 path of a CPU with AVX512-BF16 (x86 only), the path the
-  // CLI picks unless BLENDEDPC_KERNEL names another.
-#if defined(__x86_64__) || defined(__i386__)
-  const char* path = std::getenv("BLENDEDPC_KERNEL");
-  const bool avx512_allowed = !path || !*path || std::string(path) == "auto" || std::string(path) == "avx512";
-  const bool bf16 = avx512_allowed && __builtin_cpu_supports("avx512bf16");
-#else
-  const bool bf16 = false;
-#endif
+  // The library's own rule (the kernel path BLENDEDPC_KERNEL leaves in effect, and its CPU
+  // features) for whether --precision bf16 runs as bf16 here.
+  bpc::nn::set_precision(bpc::nn::Precision::BF16);
+  const bool bf16 = bpc::nn::precision() == bpc::nn::Precision::BF16;
+  bpc::nn::set_precision(bpc::nn::Precision::F32);
   EXPECT_EQ(meta["precision"], bf16 ? "bf16" : "fp32");
   ASSERT_EQ(run_command(edit_cmd(dir / "chair.ply", dir / "b", base + " --precision fp32 --upsample-steps 4"), &out), 0)
       << out;
